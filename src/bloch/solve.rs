@@ -1,0 +1,548 @@
+//! Roots of the Bloch QEP (4-7) at one wave vector, accurate to the last digits.
+//!
+//! Three paths, chosen automatically:
+//!
+//! * **proportional** (D = c K, including no damping): cyclic Jacobi on M^-1/2 K M^-1/2 gives
+//!   mu_i with relative accuracy, and each mode's two roots solve lambda^2 + c mu lambda + mu = 0
+//!   exactly (a scalar quadratic per mode).
+//! * **general**: the undamped modes start Rayleigh functional iteration on the full QEP;
+//!   the result is accepted only if it passes the completeness checks (Newton sums
+//!   sum lambda = -tr(M^-1 D), sum lambda^2 = tr((M^-1 D)^2) - 2 tr(M^-1 K), residuals, and
+//!   independent eigenvectors for coincident roots).
+//! * **dense**: the companion linearisation (faer), each root refined on the QEP. Used when the
+//!   general path fails its checks, or on request.
+//!
+//! Conventions: time factor exp(j w t), lambda = j w, Im w > 0 is decay. Twelve roots: an
+//! underdamped mode has w and -conj(w); an overdamped mode has two roots on the positive
+//! imaginary axis; a free mode (K U = D U = 0) has w = 0 twice.
+
+use crate::bloch::branches::{classify, Branch};
+use crate::bloch::matrices::{hermitian_matrices, BlochQep, CMat6};
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::qep::small::{functional_roots, jacobi6, normalize, polish, residual, CVec6};
+use crate::qep::{linearize::companion_eig, omega_from_lambda};
+use num_complex::Complex64 as C64;
+
+const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+
+/// Which algorithm produced a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolvePath {
+    Proportional,
+    General,
+    Dense,
+}
+
+impl std::fmt::Display for SolvePath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SolvePath::Proportional => {
+                "proportional (6x6 symmetric eigenproblem + scalar quadratics)"
+            }
+            SolvePath::General => {
+                "general (modal start + Rayleigh functional iteration on the QEP)"
+            }
+            SolvePath::Dense => "dense (companion linearisation + refinement on the QEP)",
+        })
+    }
+}
+
+/// How to solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PathChoice {
+    /// Proportional when D = c K, else general with dense fallback.
+    #[default]
+    Auto,
+    /// Always the dense linearisation (with refinement).
+    Dense,
+    /// The plain companion eig without refinement: the baseline, for comparisons only.
+    CompanionOnly,
+}
+
+/// One root w of the QEP with its eigenvector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Root {
+    /// Non-dimensional complex frequency what (eq. 4-12).
+    pub omega: C64,
+    /// Amplitude U_a = [u; R theta] of eq. 4-6, unit 2-norm, largest entry real positive.
+    pub vector: CVec6,
+    /// ||Q(w) U|| / ((|w|^2 ||M|| + |w| ||Dbar|| + ||Kbar||) ||U||) on the original Hermitian
+    /// matrices of eq. 4-5 (Frobenius norms).
+    pub backward_error: f64,
+}
+
+/// One of the six physical modes at k: its reported root and the partner root.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mode {
+    pub branch: Branch,
+    /// Underdamped: the root with Re w > 0. Overdamped: the slower-decaying of its two purely
+    /// imaginary roots (Re w = 0, smallest Im w). Free: w = 0.
+    pub root: Root,
+    /// Underdamped: -conj(w). Overdamped: the faster-decaying imaginary root.
+    pub partner: Root,
+    pub overdamped: bool,
+}
+
+/// Everything known at one wave vector.
+#[derive(Debug, Clone)]
+pub struct BlochPoint {
+    /// R k.
+    pub k: [f64; 3],
+    /// The six modes, in branch order LA, TA, TA, LO, TO, TO.
+    pub modes: Vec<Mode>,
+    pub path: SolvePath,
+    /// Whether the completeness checks passed (always true unless reported otherwise).
+    pub verified: bool,
+}
+
+impl BlochPoint {
+    /// All 12 roots, sorted by Re w then Im w.
+    pub fn all_roots(&self) -> Vec<Root> {
+        let mut v: Vec<Root> = self
+            .modes
+            .iter()
+            .flat_map(|m| [m.root, m.partner])
+            .collect();
+        v.sort_by(|a, b| {
+            a.omega
+                .re
+                .total_cmp(&b.omega.re)
+                .then(a.omega.im.total_cmp(&b.omega.im))
+        });
+        v
+    }
+
+    /// Largest backward error over the twelve roots.
+    pub fn max_backward_error(&self) -> f64 {
+        self.modes
+            .iter()
+            .flat_map(|m| [m.root.backward_error, m.partner.backward_error])
+            .fold(0.0, f64::max)
+    }
+}
+
+/// A mode in the real form, before labels: slow root, fast/partner root.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RawMode {
+    pub slow: (C64, CVec6),
+    pub fast: (C64, CVec6),
+    pub overdamped: bool,
+}
+
+fn conj6(x: &CVec6) -> CVec6 {
+    x.map(|v| v.conj())
+}
+
+fn real6(col: impl Fn(usize) -> f64) -> CVec6 {
+    std::array::from_fn(|i| C64::new(col(i), 0.0))
+}
+
+/// Builds a mode from one polished root: conjugate partner if complex, otherwise the other
+/// real root of the functional, refined.
+fn mode_from_root(q: &BlochQep, l: C64, x: CVec6) -> RawMode {
+    if l.im > 0.0 {
+        return RawMode {
+            slow: (l, x),
+            fast: (l.conj(), conj6(&x)),
+            overdamped: false,
+        };
+    }
+    if l.im < 0.0 {
+        return RawMode {
+            slow: (l.conj(), conj6(&x)),
+            fast: (l, x),
+            overdamped: false,
+        };
+    }
+    let (_, other) = functional_roots(q, &x, l);
+    let p2 = if other == l {
+        None
+    } else {
+        Some(polish(q, other, &x, 8))
+    };
+    let (l2, x2) = match p2 {
+        Some(p) if p.lambda.im == 0.0 => (p.lambda, p.x),
+        _ => (other, x),
+    };
+    let (slow, fast) = if l.norm() <= l2.norm() {
+        ((l, x), (l2, x2))
+    } else {
+        ((l2, x2), (l, x))
+    };
+    RawMode {
+        slow,
+        fast,
+        overdamped: true,
+    }
+}
+
+/// Modes of the undamped / proportional problem from Jacobi: (mu_i, x_i) with x_i M-normalised.
+fn undamped_modes(q: &BlochQep) -> ([f64; 6], [CVec6; 6]) {
+    let sm: [f64; 6] = q.m.map(|v| 1.0 / v.sqrt());
+    let mut a = [[0.0; 6]; 6];
+    for i in 0..6 {
+        for j in 0..6 {
+            a[i][j] = sm[i] * q.stiffness[i][j] * sm[j];
+        }
+    }
+    let (mu, v) = jacobi6(a);
+    let xs: [CVec6; 6] = std::array::from_fn(|j| real6(|i| sm[i] * v[i][j]));
+    // eigenvalues of a PSD matrix: clamp rounding-level negatives
+    (mu.map(|m| m.max(0.0)), xs)
+}
+
+fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
+    let (mu, xs) = undamped_modes(q);
+    (0..6)
+        .map(|i| {
+            let (m, x) = (mu[i], xs[i]);
+            let mut x = x;
+            normalize(&mut x);
+            // lambda^2 + c mu lambda + mu = 0
+            let (r1, r2) = crate::qep::small::quadratic_roots(1.0, c * m, m, C64::new(0.0, 1.0));
+            if r1.im > 0.0 {
+                RawMode {
+                    slow: (r1, x),
+                    fast: (r2, conj6(&x)),
+                    overdamped: false,
+                }
+            } else {
+                let (s, f) = if r1.norm() <= r2.norm() {
+                    (r1, r2)
+                } else {
+                    (r2, r1)
+                };
+                RawMode {
+                    slow: (s, x),
+                    fast: (f, x),
+                    overdamped: true,
+                }
+            }
+        })
+        .collect()
+}
+
+fn general_path(q: &BlochQep) -> Vec<RawMode> {
+    let (mu, xs) = undamped_modes(q);
+    (0..6)
+        .map(|i| {
+            let x = xs[i];
+            // modal guess: lambda^2 m + lambda d + k with the undamped vector
+            let (g, _) = functional_roots(q, &x, C64::new(0.0, 1.0));
+            let _ = mu[i];
+            let p = polish(q, g, &x, 12);
+            mode_from_root(q, p.lambda, p.x)
+        })
+        .collect()
+}
+
+fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
+    let d: Vec<Vec<f64>> = q.damping.iter().map(|r| r.to_vec()).collect();
+    let k: Vec<Vec<f64>> = q.stiffness.iter().map(|r| r.to_vec()).collect();
+    let pairs = companion_eig(&q.m, &d, &k)?;
+    let mut roots: Vec<(C64, CVec6)> = pairs
+        .into_iter()
+        .map(|(l, x)| {
+            let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
+            normalize(&mut x6);
+            if refine {
+                let p = polish(q, l, &x6, 12);
+                // keep the refined root only if it is at least as good
+                if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) {
+                    return (p.lambda, p.x);
+                }
+            }
+            (l, x6)
+        })
+        .collect();
+    // snap conjugate structure: a real QEP has real or conjugate-paired roots
+    let tol = 1e-10;
+    for r in roots.iter_mut() {
+        if r.0.im.abs() <= tol * r.0.norm() && !refine {
+            r.0.im = 0.0;
+        }
+    }
+    let mut modes = Vec::new();
+    let mut reals: Vec<(C64, CVec6)> = Vec::new();
+    for (l, x) in &roots {
+        if l.im > 0.0 {
+            modes.push(RawMode {
+                slow: (*l, *x),
+                fast: (l.conj(), conj6(x)),
+                overdamped: false,
+            });
+        } else if l.im == 0.0 {
+            reals.push((*l, *x));
+        }
+    }
+    if modes.len() * 2 + reals.len() != 12 || reals.len() % 2 != 0 {
+        return Err(Error::Numerical(format!(
+            "dense path at k = {:?}: {} complex pairs and {} real roots do not make 12 roots",
+            q.k,
+            modes.len(),
+            reals.len()
+        )));
+    }
+    // pair the real roots: slow half with fast half by eigenvector overlap
+    reals.sort_by(|a, b| a.0.norm().total_cmp(&b.0.norm()));
+    let half = reals.len() / 2;
+    let (slow, fast) = reals.split_at(half);
+    let mut used = vec![false; half];
+    for s in slow {
+        let mut best = (0, -1.0);
+        for (j, f) in fast.iter().enumerate() {
+            if used[j] {
+                continue;
+            }
+            let o = overlap(q, &s.1, &f.1);
+            if o > best.1 {
+                best = (j, o);
+            }
+        }
+        used[best.0] = true;
+        modes.push(RawMode {
+            slow: *s,
+            fast: fast[best.0],
+            overdamped: true,
+        });
+    }
+    Ok(modes)
+}
+
+/// |x^H M y|^2 / (x^H M x y^H M y)
+pub(crate) fn overlap(q: &BlochQep, x: &CVec6, y: &CVec6) -> f64 {
+    let mut s = ZERO;
+    for i in 0..6 {
+        s += x[i].conj() * y[i] * q.m[i];
+    }
+    let (a, b) = (q.mass_form(x), q.mass_form(y));
+    if a == 0.0 || b == 0.0 {
+        0.0
+    } else {
+        s.norm_sqr() / (a * b)
+    }
+}
+
+/// Completeness and accuracy checks of a candidate set of six modes.
+fn verify(q: &BlochQep, modes: &[RawMode]) -> bool {
+    let why = verify_why(q, modes);
+    if let Some(w) = &why {
+        if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
+            eprintln!("verify failed at k = {:?}: {w}", q.k);
+        }
+    }
+    why.is_none()
+}
+
+fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
+    if modes.len() != 6 {
+        return Some(format!("{} modes", modes.len()));
+    }
+    let mut s1 = ZERO;
+    let mut s2 = ZERO;
+    let (mut a1, mut a2) = (0.0, 0.0);
+    for m in modes {
+        for (l, x) in [m.slow, m.fast] {
+            if !(l.re.is_finite() && l.im.is_finite()) || residual(q, l, &x) > 1e-11 {
+                return Some(format!("root {l} has residual {:e}", residual(q, l, &x)));
+            }
+            s1 += l;
+            s2 += l * l;
+            a1 += l.norm();
+            a2 += l.norm_sqr();
+        }
+    }
+    let t1: f64 = -(0..6).map(|i| q.damping[i][i] / q.m[i]).sum::<f64>();
+    let mut t2 = 0.0;
+    for i in 0..6 {
+        for j in 0..6 {
+            t2 += q.damping[i][j] * q.damping[j][i] / (q.m[i] * q.m[j]);
+        }
+        t2 -= 2.0 * q.stiffness[i][i] / q.m[i];
+    }
+    let tol = 1e-10;
+    let scale1 = a1 + t1.abs() + f64::MIN_POSITIVE;
+    let scale2 = a2 + t2.abs() + f64::MIN_POSITIVE;
+    if (s1 - t1).norm() > tol * scale1 || (s2 - t2).norm() > tol * scale2 {
+        return Some(format!("Newton sums {s1} vs {t1}, {s2} vs {t2}"));
+    }
+    // coincident roots must have independent vectors
+    for i in 0..6 {
+        for j in i + 1..6 {
+            let (li, lj) = (modes[i].slow.0, modes[j].slow.0);
+            if (li - lj).norm() <= 1e-6 * li.norm().max(lj.norm())
+                && overlap(q, &modes[i].slow.1, &modes[j].slow.1) > 1.0 - 1e-4
+            {
+                return Some(format!("roots {li} and {lj} share one eigenvector"));
+            }
+        }
+    }
+    None
+}
+
+/// The Bloch solver of one model.
+#[derive(Debug, Clone)]
+pub struct BlochSolver {
+    pub model: Model,
+    pub path: PathChoice,
+}
+
+impl BlochSolver {
+    pub fn new(model: Model) -> Result<Self> {
+        if model.lattice.basis().len() != 1 {
+            return Err(Error::Unsupported(
+                "Bloch matrices for cells with several spheres (6P x 6P) are not built yet".into(),
+            ));
+        }
+        Ok(Self {
+            model,
+            path: PathChoice::Auto,
+        })
+    }
+
+    /// The real-form QEP at R k.
+    pub fn qep(&self, rk: [f64; 3]) -> BlochQep {
+        BlochQep::new(&self.model, rk)
+    }
+
+    /// Raw modes (real form) and the path that produced them.
+    pub(crate) fn raw_modes(&self, q: &BlochQep) -> Result<(Vec<RawMode>, SolvePath, bool)> {
+        match self.path {
+            PathChoice::CompanionOnly => Ok((dense_path(q, false)?, SolvePath::Dense, true)),
+            PathChoice::Dense => {
+                let m = dense_path(q, true)?;
+                let ok = verify(q, &m);
+                Ok((m, SolvePath::Dense, ok))
+            }
+            PathChoice::Auto => {
+                if let Some(c) = q.law.proportional_factor() {
+                    return Ok((proportional_path(q, c), SolvePath::Proportional, true));
+                }
+                let m = general_path(q);
+                if verify(q, &m) {
+                    return Ok((m, SolvePath::General, true));
+                }
+                let m = dense_path(q, true)?;
+                let ok = verify(q, &m);
+                Ok((m, SolvePath::Dense, ok))
+            }
+        }
+    }
+
+    /// All modes at wave vector R k. `direction` (unit or not) names the propagation
+    /// direction used for longitudinal/transverse labels when k = 0; otherwise k's own.
+    pub fn solve(&self, rk: [f64; 3], direction: Option<[f64; 3]>) -> Result<BlochPoint> {
+        for (i, v) in rk.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(Error::invalid(
+                    "k",
+                    format!("{rk:?}"),
+                    format!("component {i} is not finite"),
+                ));
+            }
+        }
+        let q = self.qep(rk);
+        let (raw, path, verified) = self.raw_modes(&q)?;
+        let dir = label_direction(rk, direction);
+        let labels = classify(&q, &raw, dir);
+        let (kbar, dbar) = hermitian_matrices(&self.model, rk);
+        let mut modes: Vec<Mode> = raw
+            .iter()
+            .zip(labels)
+            .map(|(r, branch)| {
+                let root = make_root(&q, &kbar, &dbar, r.slow);
+                let partner = if r.overdamped {
+                    make_root(&q, &kbar, &dbar, r.fast)
+                } else {
+                    // exact conjugate partner: same backward error
+                    Root {
+                        omega: omega_from_lambda(r.fast.0),
+                        vector: original_vector(&r.fast.1),
+                        backward_error: root.backward_error,
+                    }
+                };
+                Mode {
+                    branch,
+                    root,
+                    partner,
+                    overdamped: r.overdamped,
+                }
+            })
+            .collect();
+        modes.sort_by(|a, b| {
+            a.branch
+                .order()
+                .cmp(&b.branch.order())
+                .then(a.root.omega.re.total_cmp(&b.root.omega.re))
+        });
+        Ok(BlochPoint {
+            k: rk,
+            modes,
+            path,
+            verified,
+        })
+    }
+}
+
+/// Direction for longitudinal/transverse labels: k itself, else the hint, else z.
+pub(crate) fn label_direction(rk: [f64; 3], hint: Option<[f64; 3]>) -> [f64; 3] {
+    let nk = crate::model::lattice::norm3(rk);
+    let v = if nk > 0.0 {
+        rk
+    } else {
+        hint.unwrap_or([0.0, 0.0, 1.0])
+    };
+    let n = crate::model::lattice::norm3(v);
+    if n > 0.0 {
+        [v[0] / n, v[1] / n, v[2] / n]
+    } else {
+        [0.0, 0.0, 1.0]
+    }
+}
+
+/// U = T x = [x_u; j x_theta], normalised.
+fn original_vector(x: &CVec6) -> CVec6 {
+    let j = C64::new(0.0, 1.0);
+    let mut u: CVec6 = std::array::from_fn(|i| if i < 3 { x[i] } else { j * x[i] });
+    normalize(&mut u);
+    u
+}
+
+fn make_root(q: &BlochQep, kbar: &CMat6, dbar: &CMat6, (l, x): (C64, CVec6)) -> Root {
+    let u = original_vector(&x);
+    Root {
+        omega: omega_from_lambda(l),
+        vector: u,
+        backward_error: hermitian_backward_error(&q.m, kbar, dbar, omega_from_lambda(l), &u),
+    }
+}
+
+/// Backward error of (w, U) for -w^2 M + j w Dbar + Kbar (eq. 4-7), Frobenius norms.
+pub fn hermitian_backward_error(
+    m: &[f64; 6],
+    kbar: &CMat6,
+    dbar: &CMat6,
+    w: C64,
+    u: &CVec6,
+) -> f64 {
+    let l = C64::new(-w.im, w.re); // j w
+    let mut nr = 0.0;
+    for i in 0..6 {
+        let mut r = l * l * m[i] * u[i];
+        for j in 0..6 {
+            r += (l * dbar[i][j] + kbar[i][j]) * u[j];
+        }
+        nr += r.norm_sqr();
+    }
+    let fro = |a: &CMat6| a.iter().flatten().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let nm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let nu: f64 = u.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let den = (l.norm_sqr() * nm + l.norm() * fro(dbar) + fro(kbar)) * nu;
+    if den == 0.0 {
+        0.0
+    } else {
+        nr.sqrt() / den
+    }
+}

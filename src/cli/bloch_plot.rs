@@ -1,0 +1,105 @@
+//! The paper's layout for Bloch sweeps: Re what against khat (linear) above Im what against
+//! khat (log-log), one labelled curve per branch.
+
+use grainwave::bloch::{BlochSolver, Branch, Sweep};
+use grainwave::io::plot::{Axes, Figure, Series, Style};
+
+const COLORS: [&str; 6] = [
+    "#1f77b4", "#d62728", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b",
+];
+
+/// One series per (branch, occurrence): LA, TA, TA, LO, TO, TO.
+pub fn figure(sweep: &Sweep, solver: &BlochSolver, ticks: &[(usize, String)]) -> Figure {
+    let x: Vec<f64> = sweep.points.iter().map(|p| p.khat).collect();
+    let mut re_series = Vec::new();
+    let mut im_series = Vec::new();
+    let slots = [
+        (Branch::LA, 0),
+        (Branch::TA, 0),
+        (Branch::TA, 1),
+        (Branch::LO, 0),
+        (Branch::TO, 0),
+        (Branch::TO, 1),
+    ];
+    for (si, (b, occ)) in slots.iter().enumerate() {
+        let pick = |p: &grainwave::bloch::SweepPoint| {
+            p.point
+                .modes
+                .iter()
+                .filter(|m| m.branch == *b)
+                .nth(*occ)
+                .map(|m| m.root.omega)
+        };
+        let re: Vec<f64> = sweep
+            .points
+            .iter()
+            .map(|p| pick(p).map_or(f64::NAN, |w| w.re))
+            .collect();
+        let im: Vec<f64> = sweep
+            .points
+            .iter()
+            .map(|p| pick(p).map_or(f64::NAN, |w| w.im))
+            .collect();
+        let label = if b.multiplicity() == 2 {
+            format!("{}{}", b.name(), occ + 1)
+        } else {
+            b.name().to_string()
+        };
+        let style = if *occ == 1 {
+            Style::Dashed
+        } else {
+            Style::Line
+        };
+        re_series.push(Series {
+            label: label.clone(),
+            x: x.clone(),
+            y: re,
+            style,
+            color: Some(COLORS[si].into()),
+            alpha: None,
+            label_at_end: true,
+        });
+        im_series.push(Series {
+            label,
+            x: x.clone(),
+            y: im,
+            style,
+            color: Some(COLORS[si].into()),
+            alpha: None,
+            label_at_end: true,
+        });
+    }
+    let law = solver.model.law;
+    let title = format!(
+        "{} lattice: zeta = {}, rK = {}, rD = {}, Q = {}",
+        solver.model.lattice.kind().to_string().to_uppercase(),
+        law.zeta(),
+        law.rk(),
+        law.rd(),
+        solver.model.q
+    );
+    let xlabel = if ticks.is_empty() {
+        "khat = 2Rk/pi".to_string()
+    } else {
+        let names: Vec<&str> = ticks.iter().map(|t| t.1.as_str()).collect();
+        format!("path {} (khat distance)", names.join("-"))
+    };
+    let positive_x = x.iter().all(|v| *v > 0.0);
+    let top = Axes {
+        title: "dispersion".into(),
+        xlabel: xlabel.clone(),
+        ylabel: "Re what = Re w sqrt(m/kn)".into(),
+        series: re_series,
+        ..Default::default()
+    };
+    let bottom = Axes {
+        title: "damping".into(),
+        xlabel,
+        ylabel: "Im what = Im w sqrt(m/kn)".into(),
+        xlog: positive_x && ticks.is_empty(),
+        ylog: true,
+        series: im_series,
+        ..Default::default()
+    };
+    Figure::new(title, 2, 1, vec![top, bottom])
+}

@@ -1,0 +1,6 @@
+//! Subcommands of the binary, one file each.
+
+pub mod bloch;
+pub mod bloch_plot;
+pub mod common;
+pub mod modes;

@@ -1,0 +1,5 @@
+//! Input and output: tables (CSV, JSON), SVG plots, VTK mode shapes, atomic file writes.
+
+pub mod atomic;
+pub mod plot;
+pub mod vtk;

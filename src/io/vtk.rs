@@ -1,0 +1,1 @@
+//! VTK output of mode shapes for ParaView (PolyData .vtp, .pvd collections).

@@ -1,0 +1,65 @@
+//! The companion linearisation of lambda^2 M + lambda D + K (cf. eq. 4-9, 4-10), solved by
+//! faer's dense non-symmetric eigensolver. Scaled by gamma = sqrt(||K|| / ||M||)
+//! (Fan, Lin and Van Dooren 2004) so that the pencil is balanced. Backward stable for the
+//! linearisation, not for the QEP's small or lightly damped roots: the Bloch solver uses it
+//! for starting values and as the baseline, then refines the roots on the QEP itself.
+
+use crate::error::{Error, Result};
+use faer::Mat;
+use num_complex::Complex64 as C64;
+
+/// All 2n eigenpairs (lambda, x) of a real QEP with diagonal M (x: the top half of the
+/// linearisation's eigenvector).
+pub fn companion_eig(m: &[f64], d: &[Vec<f64>], k: &[Vec<f64>]) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = m.len();
+    let fro = |a: &[Vec<f64>]| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let nm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let nk = fro(k);
+    let gamma = if nk > 0.0 { (nk / nm).sqrt() } else { 1.0 };
+    // lambda = gamma mu: mu [x; mu x] = [[0, I], [-M^-1 K / gamma^2, -M^-1 D / gamma]] [x; mu x]
+    let a = Mat::<f64>::from_fn(2 * n, 2 * n, |i, j| {
+        if i < n {
+            if j == i + n {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            let r = i - n;
+            if j < n {
+                -k[r][j] / (m[r] * gamma * gamma)
+            } else {
+                -d[r][j - n] / (m[r] * gamma)
+            }
+        }
+    });
+    let eig = a
+        .eigen()
+        .map_err(|e| Error::Numerical(format!("dense eigensolver: {e:?}")))?;
+    let s = eig.S();
+    let u = eig.U();
+    let mut out = Vec::with_capacity(2 * n);
+    for j in 0..2 * n {
+        let mu = s.column_vector()[j];
+        let lambda = C64::new(mu.re * gamma, mu.im * gamma);
+        // the top half is x; if it is tiny (mu ~ infinite is impossible: M is invertible) use
+        // the bottom half / mu
+        let mut x: Vec<C64> = (0..n)
+            .map(|i| {
+                let v = u[(i, j)];
+                C64::new(v.re, v.im)
+            })
+            .collect();
+        let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum();
+        if nx < 1e-20 && mu.norm() > 0.0 {
+            x = (0..n)
+                .map(|i| {
+                    let v = u[(i + n, j)];
+                    C64::new(v.re, v.im) / C64::new(mu.re, mu.im)
+                })
+                .collect();
+        }
+        out.push((lambda, x));
+    }
+    Ok(out)
+}

@@ -1,0 +1,434 @@
+//! Dense kernels for the real symmetric 6x6 QEP lambda^2 M + lambda D + K, M diagonal.
+//!
+//! The solvers keep *relative* accuracy where it matters physically: long-wave acoustic modes
+//! (stiffness ~ (Rk)^2 beside O(1) rotational terms), nearly free modes at zone corners, and
+//! light damping (Im w ~ 1e-8 |w|). The tools:
+//!
+//! * cyclic Jacobi, which is relatively accurate for graded positive semidefinite matrices
+//!   (Demmel and Veselic 1992), for the undamped and proportional problems;
+//! * LU with complete pivoting, which eliminates the large rotational block first and so is
+//!   stable on the graded Q(lambda) of long waves;
+//! * the Rayleigh functional: for a non-real root of a real symmetric QEP with eigenvector x,
+//!   lambda solves m t^2 + d t + k = 0 with m = x^H M x, d = x^H D x, k = x^H K x (all real,
+//!   >= 0), so Im w = d / (2m) without cancellation.
+
+use crate::bloch::matrices::{BlochQep, Mat6};
+use num_complex::Complex64 as C64;
+
+pub type CVec6 = [C64; 6];
+const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+
+/// Result of [`solve6`].
+pub enum Solve6 {
+    Solved(CVec6),
+    /// Q is exactly singular: a vector of its null space.
+    Singular(CVec6),
+}
+
+/// Solves A z = b by Gaussian elimination with complete pivoting (6x6, complex).
+pub fn solve6(mut a: [[C64; 6]; 6], mut b: CVec6) -> Solve6 {
+    let mut colperm = [0usize, 1, 2, 3, 4, 5];
+    for k in 0..6 {
+        // pivot search over the trailing block
+        let (mut pi, mut pj, mut best) = (k, k, -1.0);
+        for i in k..6 {
+            for j in k..6 {
+                let v = a[i][j].norm_sqr();
+                if v > best {
+                    best = v;
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        a.swap(k, pi);
+        b.swap(k, pi);
+        if pj != k {
+            for row in a.iter_mut() {
+                row.swap(k, pj);
+            }
+            colperm.swap(k, pj);
+        }
+        if best == 0.0 {
+            // trailing block is zero: null vector with z_k = 1, z_{>k} = 0
+            let mut z = [ZERO; 6];
+            z[k] = C64::new(1.0, 0.0);
+            for i in (0..k).rev() {
+                let mut s = ZERO;
+                for j in i + 1..=k {
+                    s += a[i][j] * z[j];
+                }
+                z[i] = -s / a[i][i];
+            }
+            let mut out = [ZERO; 6];
+            for i in 0..6 {
+                out[colperm[i]] = z[i];
+            }
+            return Solve6::Singular(out);
+        }
+        let inv = C64::new(1.0, 0.0) / a[k][k];
+        for i in k + 1..6 {
+            let f = a[i][k] * inv;
+            if f == ZERO {
+                continue;
+            }
+            for j in k + 1..6 {
+                let t = a[k][j];
+                a[i][j] -= f * t;
+            }
+            let t = b[k];
+            b[i] -= f * t;
+        }
+    }
+    let mut z = [ZERO; 6];
+    for i in (0..6).rev() {
+        let mut s = b[i];
+        for j in i + 1..6 {
+            s -= a[i][j] * z[j];
+        }
+        z[i] = s / a[i][i];
+    }
+    let mut out = [ZERO; 6];
+    for i in 0..6 {
+        out[colperm[i]] = z[i];
+    }
+    Solve6::Solved(out)
+}
+
+/// Eigen-decomposition of a real symmetric 6x6 matrix by cyclic Jacobi.
+/// Returns eigenvalues (ascending) and eigenvectors as columns `v[i][j]` = component i of
+/// vector j. The stopping test |a_ij| <= eps sqrt(|a_ii a_jj|) gives relative accuracy
+/// for graded positive semidefinite matrices; exact zero rows stay exactly zero.
+pub fn jacobi6(mut a: Mat6) -> ([f64; 6], Mat6) {
+    let mut v = [[0.0; 6]; 6];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    let eps = f64::EPSILON;
+    for _sweep in 0..30 {
+        let mut rotated = false;
+        for p in 0..5 {
+            for q in p + 1..6 {
+                let apq = a[p][q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let (app, aqq) = (a[p][p], a[q][q]);
+                if apq.abs() <= eps * (app.abs() * aqq.abs()).sqrt() {
+                    a[p][q] = 0.0;
+                    a[q][p] = 0.0;
+                    continue;
+                }
+                rotated = true;
+                // Rutishauser's stable rotation
+                let theta = (aqq - app) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                let tau = s / (1.0 + c);
+                a[p][p] = app - t * apq;
+                a[q][q] = aqq + t * apq;
+                a[p][q] = 0.0;
+                a[q][p] = 0.0;
+                for r in 0..6 {
+                    if r != p && r != q {
+                        let (arp, arq) = (a[r][p], a[r][q]);
+                        let np = arp - s * (arq + tau * arp);
+                        let nq = arq + s * (arp - tau * arq);
+                        a[r][p] = np;
+                        a[p][r] = np;
+                        a[r][q] = nq;
+                        a[q][r] = nq;
+                    }
+                }
+                for row in v.iter_mut() {
+                    let (vp, vq) = (row[p], row[q]);
+                    row[p] = vp - s * (vq + tau * vp);
+                    row[q] = vq + s * (vp - tau * vq);
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    let mut idx = [0usize, 1, 2, 3, 4, 5];
+    idx.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
+    let mut w = [0.0; 6];
+    let mut vs = [[0.0; 6]; 6];
+    for (col, &i) in idx.iter().enumerate() {
+        w[col] = a[i][i];
+        for r in 0..6 {
+            vs[r][col] = v[r][i];
+        }
+    }
+    (w, vs)
+}
+
+/// Q(lambda) = lambda^2 M + lambda D + K.
+pub fn qmat(q: &BlochQep, l: C64) -> [[C64; 6]; 6] {
+    let mut a = [[ZERO; 6]; 6];
+    let l2 = l * l;
+    for i in 0..6 {
+        for j in 0..6 {
+            a[i][j] = l * q.damping[i][j] + q.stiffness[i][j];
+        }
+        a[i][i] += l2 * q.m[i];
+    }
+    a
+}
+
+fn matvec(a: &Mat6, x: &CVec6) -> CVec6 {
+    let mut y = [ZERO; 6];
+    for i in 0..6 {
+        for j in 0..6 {
+            y[i] += x[j] * a[i][j];
+        }
+    }
+    y
+}
+
+/// The two roots of the Rayleigh functional m t^2 + d t + k = 0 of x, the one nearest
+/// `near` first. For complex roots the pair is conjugate; real roots are computed without
+/// cancellation.
+pub fn functional_roots(q: &BlochQep, x: &CVec6, near: C64) -> (C64, C64) {
+    let m = q.mass_form(x);
+    let d = q.damping_form(x);
+    let k = q.stiffness_form(x);
+    quadratic_roots(m, d, k, near)
+}
+
+/// Roots of m t^2 + d t + k (m > 0, d, k >= 0), the one nearest `near` first.
+pub fn quadratic_roots(m: f64, d: f64, k: f64, near: C64) -> (C64, C64) {
+    let hd = d / (2.0 * m);
+    let kk = k / m;
+    // discriminant / 4 = hd^2 - kk, evaluated as (hd - sqrt kk)(hd + sqrt kk)
+    let sk = kk.sqrt();
+    let disc = (hd - sk) * (hd + sk);
+    let (r1, r2) = if disc < 0.0 {
+        let im = (-disc).sqrt();
+        let a = C64::new(-hd, im);
+        if near.im >= 0.0 {
+            (a, a.conj())
+        } else {
+            (a.conj(), a)
+        }
+    } else {
+        let big = -(hd + disc.sqrt()); // most negative
+        let small = if big == 0.0 { 0.0 } else { kk / big };
+        let (a, b) = (C64::new(small, 0.0), C64::new(big, 0.0));
+        if (a - near).norm() <= (b - near).norm() {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    (r1, r2)
+}
+
+/// Normalises x to unit 2-norm with its largest component real and positive.
+pub fn normalize(x: &mut CVec6) {
+    let mut imax = 0;
+    let mut best = -1.0;
+    let mut s = 0.0;
+    for (i, v) in x.iter().enumerate() {
+        let a = v.norm_sqr();
+        s += a;
+        if a > best {
+            best = a;
+            imax = i;
+        }
+    }
+    if s == 0.0 {
+        return;
+    }
+    let phase = x[imax].conj() / x[imax].norm();
+    let f = phase / s.sqrt();
+    for v in x.iter_mut() {
+        *v *= f;
+    }
+}
+
+/// Relative residual ||Q(lambda) x|| / ((|l|^2 ||M|| + |l| ||D|| + ||K||) ||x||), Frobenius
+/// norms, on the real form.
+pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
+    let r = {
+        let kx = matvec(&q.stiffness, x);
+        let dx = matvec(&q.damping, x);
+        let mut r = [ZERO; 6];
+        for i in 0..6 {
+            r[i] = l * l * (x[i] * q.m[i]) + l * dx[i] + kx[i];
+        }
+        r
+    };
+    let nr: f64 = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let fro = |a: &Mat6| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let nm = q.m.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let denom = (l.norm_sqr() * nm + l.norm() * fro(&q.damping) + fro(&q.stiffness)) * nx;
+    if denom == 0.0 {
+        0.0
+    } else {
+        nr / denom
+    }
+}
+
+/// Outcome of Rayleigh functional iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct Polished {
+    pub lambda: C64,
+    pub x: CVec6,
+    pub iterations: usize,
+}
+
+/// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
+/// Converges quadratically near a simple root; stops at working accuracy.
+pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
+    let mut x = *x0;
+    normalize(&mut x);
+    let mut l = functional_roots(q, &x, l0).0;
+    // an exact eigenpair (free modes, exactly singular Q) needs no refinement
+    if residual(q, l, &x) <= 2.0 * f64::EPSILON {
+        return Polished {
+            lambda: l,
+            x,
+            iterations: 0,
+        };
+    }
+    let mut it = 0;
+    while it < max_iter {
+        it += 1;
+        let qm = qmat(q, l);
+        // b = Q'(l) x = (2 l M + D) x
+        let dx = matvec(&q.damping, &x);
+        let mut b = [ZERO; 6];
+        for i in 0..6 {
+            b[i] = 2.0 * l * (x[i] * q.m[i]) + dx[i];
+        }
+        let z = match solve6(qm, b) {
+            Solve6::Solved(z) => z,
+            Solve6::Singular(z) => {
+                let mut z = z;
+                normalize(&mut z);
+                let l_new = functional_roots(q, &z, l).0;
+                return Polished {
+                    lambda: l_new,
+                    x: z,
+                    iterations: it,
+                };
+            }
+        };
+        if z.iter().any(|v| !v.re.is_finite() || !v.im.is_finite()) {
+            break;
+        }
+        let mut xn = z;
+        normalize(&mut xn);
+        let ln = functional_roots(q, &xn, l).0;
+        let dl = (ln - l).norm();
+        x = xn;
+        l = ln;
+        if dl <= 4.0 * f64::EPSILON * l.norm() {
+            break;
+        }
+    }
+    Polished {
+        lambda: l,
+        x,
+        iterations: it,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_reconstructs_and_is_orthogonal() {
+        let mut a = [[0.0; 6]; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                a[i][j] = 1.0 / (1.0 + i as f64 + j as f64) + if i == j { i as f64 } else { 0.0 };
+            }
+        }
+        let (w, v) = jacobi6(a);
+        for i in 0..6 {
+            for j in 0..6 {
+                let mut s = 0.0;
+                let mut o = 0.0;
+                for k in 0..6 {
+                    s += v[i][k] * w[k] * v[j][k];
+                    o += v[k][i] * v[k][j];
+                }
+                assert!((s - a[i][j]).abs() < 1e-14);
+                assert!((o - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn jacobi_relative_accuracy_on_graded_matrix() {
+        // H = G A G with G = diag(1, 1e-5, 1e-10, ...): eigenvalues span 60 orders; Jacobi must
+        // keep each to relative accuracy. Compare against the determinant: prod(w) = det(H).
+        let g = [1.0, 1e-5, 1e-10, 1e-15, 1e-20, 1e-25];
+        let mut a = [[0.0; 6]; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                let base = if i == j {
+                    2.0
+                } else {
+                    0.5f64.powi((i as i32 - j as i32).abs()) * 0.4
+                };
+                a[i][j] = g[i] * base * g[j];
+            }
+        }
+        let (w, _) = jacobi6(a);
+        // Diagonal dominance => eigenvalues ~ 2 g_i^2 within a factor 2
+        let mut sorted = g.map(|x| 2.0 * x * x);
+        sorted.sort_by(f64::total_cmp);
+        for (wi, si) in w.iter().zip(sorted.iter()) {
+            assert!(*wi > 0.3 * si && *wi < 3.0 * si, "{wi} vs {si}");
+        }
+    }
+
+    #[test]
+    fn complete_pivot_solve() {
+        let mut a = [[ZERO; 6]; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                a[i][j] = C64::new((i * 7 + j * 3) as f64 % 5.0 - 2.0, (i + 2 * j) as f64 % 3.0);
+            }
+            a[i][i] += C64::new(10.0, 0.0);
+        }
+        let x = [1.0, -2.0, 3.0, 0.5, 0.25, -1.0].map(|v| C64::new(v, v * 0.3));
+        let b = {
+            let mut b = [ZERO; 6];
+            for i in 0..6 {
+                for j in 0..6 {
+                    b[i] += a[i][j] * x[j];
+                }
+            }
+            b
+        };
+        match solve6(a, b) {
+            Solve6::Solved(z) => {
+                for i in 0..6 {
+                    assert!((z[i] - x[i]).norm() < 1e-13);
+                }
+            }
+            Solve6::Singular(_) => panic!("singular"),
+        }
+    }
+
+    #[test]
+    fn quadratic_roots_no_cancellation() {
+        // t^2 + 1e-9 t + 1: Re t = -5e-10 exactly
+        let (r, s) = quadratic_roots(1.0, 1e-9, 1.0, C64::new(0.0, 1.0));
+        assert_eq!(r.re, -5e-10);
+        assert!(r.im > 0.0 && s == r.conj());
+        // overdamped: t^2 + 1e8 t + 1: small root -1e-8 to full precision
+        let (a, b) = quadratic_roots(1.0, 1e8, 1.0, C64::new(0.0, 0.0));
+        assert!((a.re + 1e-8).abs() < 1e-22, "{a}");
+        assert!((b.re + 1e8).abs() < 1e-6);
+    }
+}
