@@ -20,7 +20,9 @@ use crate::bloch::branches::{classify, Branch};
 use crate::bloch::matrices::{hermitian_matrices, BlochQep, CMat6};
 use crate::error::{Error, Result};
 use crate::model::Model;
-use crate::qep::small::{functional_roots, jacobi6, normalize, polish, residual, CVec6};
+use crate::qep::small::{
+    functional_roots, jacobi6, normalize, polish, polish_against, residual, CVec6,
+};
 use crate::qep::{linearize::companion_eig, omega_from_lambda};
 use num_complex::Complex64 as C64;
 
@@ -225,17 +227,99 @@ fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
 }
 
 fn general_path(q: &BlochQep) -> Vec<RawMode> {
-    let (mu, xs) = undamped_modes(q);
-    (0..6)
+    let (_, xs) = undamped_modes(q);
+    let mut modes: Vec<RawMode> = (0..6)
         .map(|i| {
             let x = xs[i];
-            // modal guess: lambda^2 m + lambda d + k with the undamped vector
+            // modal guess: the Rayleigh functional of the undamped vector
             let (g, _) = functional_roots(q, &x, C64::new(0.0, 1.0));
-            let _ = mu[i];
             let p = polish(q, g, &x, 12);
             mode_from_root(q, p.lambda, p.x)
         })
-        .collect()
+        .collect();
+    refine_clusters(q, &mut modes, &xs);
+    modes
+}
+
+/// Exactly degenerate roots (cubic symmetry) have an eigen*space*; polishing each member alone
+/// lets rounding noise steer all of them to one vector. One block inverse-iteration step with
+/// the cluster's root from independent starting vectors, then M-orthonormalisation, recovers
+/// the whole space. Kept only if every vector is an eigenvector to working precision.
+pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVec6]) {
+    let n = modes.len();
+    let mut done = vec![false; n];
+    for i in 0..n {
+        if done[i] {
+            continue;
+        }
+        let li = modes[i].slow.0;
+        let members: Vec<usize> = (i..n)
+            .filter(|&j| {
+                let lj = modes[j].slow.0;
+                !done[j]
+                    && modes[j].overdamped == modes[i].overdamped
+                    && (li - lj).norm() <= 1e-8 * li.norm().max(lj.norm())
+            })
+            .collect();
+        for &j in &members {
+            done[j] = true;
+        }
+        if members.len() < 2 || li.norm() == 0.0 {
+            continue;
+        }
+        // only collapsed clusters (dependent vectors) need the block step
+        let collapsed = members.iter().enumerate().any(|(a, &ja)| {
+            members[a + 1..]
+                .iter()
+                .any(|&jb| overlap(q, &modes[ja].slow.1, &modes[jb].slow.1) > 0.5)
+        });
+        if !collapsed {
+            continue;
+        }
+        let mut lbar = C64::new(0.0, 0.0);
+        for &j in &members {
+            lbar += modes[j].slow.0;
+        }
+        lbar /= members.len() as f64;
+        let mut new: Vec<(C64, CVec6)> = Vec::new();
+        let mut found: Vec<CVec6> = Vec::new();
+        for (t, &j) in members.iter().enumerate() {
+            let start = if starts.len() == n {
+                starts[j]
+            } else {
+                starts[t % starts.len()]
+            };
+            let p = polish_against(q, modes[j].slow.0, &start, &found, 12);
+            if residual(q, p.lambda, &p.x) > 1e-13 || q.mass_form(&p.x) == 0.0 {
+                if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
+                    eprintln!(
+                        "cluster at {} not exact: residual {:e}",
+                        modes[j].slow.0,
+                        residual(q, p.lambda, &p.x)
+                    );
+                }
+                new.clear();
+                break; // not an exact cluster: leave the individually polished pairs
+            }
+            found.push(p.x);
+            new.push((p.lambda, p.x));
+        }
+        if new.len() != members.len() {
+            continue;
+        }
+        for (&j, (l, x)) in members.iter().zip(new) {
+            let m = &mut modes[j];
+            if m.overdamped {
+                m.slow = (l, x);
+            } else {
+                *m = RawMode {
+                    slow: (l, x),
+                    fast: (l.conj(), conj6(&x)),
+                    overdamped: false,
+                };
+            }
+        }
+    }
 }
 
 fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
@@ -285,6 +369,8 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
             reals.len()
         )));
     }
+    let starts: Vec<CVec6> = modes.iter().map(|m| m.slow.1).collect();
+    refine_clusters(q, &mut modes, &starts);
     // pair the real roots: slow half with fast half by eigenvector overlap
     reals.sort_by(|a, b| a.0.norm().total_cmp(&b.0.norm()));
     let half = reals.len() / 2;

@@ -285,7 +285,41 @@ pub struct Polished {
 /// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
 /// Converges quadratically near a simple root; stops at working accuracy.
 pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
+    polish_against(q, l0, x0, &[], max_iter)
+}
+
+/// M-orthogonalises x against the (M-orthonormal) vectors `against`, twice for stability.
+pub fn m_orthogonalize(q: &BlochQep, x: &mut CVec6, against: &[CVec6]) {
+    for _ in 0..2 {
+        for b in against {
+            let mut c = ZERO;
+            let mut nb = 0.0;
+            for r in 0..6 {
+                c += b[r].conj() * x[r] * q.m[r];
+                nb += b[r].norm_sqr() * q.m[r];
+            }
+            if nb > 0.0 {
+                let f = c / nb;
+                for r in 0..6 {
+                    x[r] -= f * b[r];
+                }
+            }
+        }
+    }
+}
+
+/// Rayleigh functional iteration kept M-orthogonal to `against`: within an exactly degenerate
+/// cluster every M-orthogonal basis is an eigenbasis, so deflating the members already found
+/// keeps rounding noise from steering two members to one vector.
+pub fn polish_against(
+    q: &BlochQep,
+    l0: C64,
+    x0: &CVec6,
+    against: &[CVec6],
+    max_iter: usize,
+) -> Polished {
     let mut x = *x0;
+    m_orthogonalize(q, &mut x, against);
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
     // an exact eigenpair (free modes, exactly singular Q) needs no refinement
@@ -306,23 +340,25 @@ pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
         for i in 0..6 {
             b[i] = 2.0 * l * (x[i] * q.m[i]) + dx[i];
         }
+        // an exactly zero pivot means l is an eigenvalue to the last bit: nudge the shift by a
+        // few ulps (the eigen*space* may be larger than one vector, so an arbitrary null vector
+        // of Q would be the wrong answer)
         let z = match solve6(qm, b) {
             Solve6::Solved(z) => z,
-            Solve6::Singular(z) => {
-                let mut z = z;
-                normalize(&mut z);
-                let l_new = functional_roots(q, &z, l).0;
-                return Polished {
-                    lambda: l_new,
-                    x: z,
-                    iterations: it,
-                };
+            Solve6::Singular(_) => {
+                let nudged =
+                    l * (1.0 + 8.0 * f64::EPSILON) + C64::new(0.0, f64::MIN_POSITIVE.sqrt());
+                match solve6(qmat(q, nudged), b) {
+                    Solve6::Solved(z) => z,
+                    Solve6::Singular(_) => break,
+                }
             }
         };
         if z.iter().any(|v| !v.re.is_finite() || !v.im.is_finite()) {
             break;
         }
         let mut xn = z;
+        m_orthogonalize(q, &mut xn, against);
         normalize(&mut xn);
         let ln = functional_roots(q, &xn, l).0;
         let dl = (ln - l).norm();
