@@ -226,8 +226,55 @@ fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
         .collect()
 }
 
+/// Degenerate perturbation theory: inside each group of (nearly) equal undamped mu, rotate
+/// the undamped vectors to diagonalise the projected damping X^T D X, so each start vector
+/// is already the right combination where damping splits a stiffness-degenerate cluster.
+fn damping_adapted(q: &BlochQep, mu: &[f64; 6], xs: &mut [CVec6; 6]) {
+    let mut i = 0;
+    while i < 6 {
+        let mut j = i + 1;
+        while j < 6 && (mu[j] - mu[i]).abs() <= 1e-8 * mu[j].abs().max(1e-14 * mu[5].abs()) {
+            j += 1;
+        }
+        let c = j - i;
+        if c > 1 {
+            // X real here (Jacobi vectors), so X^T D X is real symmetric; pad to 6x6 with
+            // uncoupled huge diagonal entries (Jacobi never mixes exactly uncoupled blocks)
+            let mut a = [[0.0; 6]; 6];
+            for r in 0..6 {
+                a[r][r] = 1e300 * (r + 1) as f64;
+            }
+            for a_ in 0..c {
+                for b_ in 0..c {
+                    let (xa, xb) = (&xs[i + a_], &xs[i + b_]);
+                    let mut sum = 0.0;
+                    for r in 0..6 {
+                        for t in 0..6 {
+                            sum += xa[r].re * q.damping[r][t] * xb[t].re;
+                        }
+                    }
+                    a[a_][b_] = sum;
+                }
+            }
+            let (_, v) = jacobi6(a);
+            let old: Vec<CVec6> = xs[i..j].to_vec();
+            for a_ in 0..c {
+                let mut x = [ZERO; 6];
+                for b_ in 0..c {
+                    for r in 0..6 {
+                        x[r] += old[b_][r] * v[b_][a_];
+                    }
+                }
+                xs[i + a_] = x;
+            }
+        }
+        i = j;
+    }
+}
+
 fn general_path(q: &BlochQep) -> Vec<RawMode> {
-    let (_, xs) = undamped_modes(q);
+    let (mu, mut xs) = undamped_modes(q);
+    damping_adapted(q, &mu, &mut xs);
     let mut modes: Vec<RawMode> = (0..6)
         .map(|i| {
             let x = xs[i];
@@ -326,40 +373,48 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     let d: Vec<Vec<f64>> = q.damping.iter().map(|r| r.to_vec()).collect();
     let k: Vec<Vec<f64>> = q.stiffness.iter().map(|r| r.to_vec()).collect();
     let pairs = companion_eig(&q.m, &d, &k)?;
-    let mut roots: Vec<(C64, CVec6)> = pairs
-        .into_iter()
-        .map(|(l, x)| {
-            let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
-            normalize(&mut x6);
-            if refine {
-                let p = polish(q, l, &x6, 12);
-                // keep the refined root only if it is at least as good
-                if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) {
-                    return (p.lambda, p.x);
-                }
-            }
-            (l, x6)
-        })
-        .collect();
-    // snap conjugate structure: a real QEP has real or conjugate-paired roots
-    let tol = 1e-10;
-    for r in roots.iter_mut() {
-        if r.0.im.abs() <= tol * r.0.norm() && !refine {
-            r.0.im = 0.0;
-        }
-    }
+    // representatives: Im lambda > 0 (the conjugates follow exactly), and real roots
     let mut modes = Vec::new();
     let mut reals: Vec<(C64, CVec6)> = Vec::new();
-    for (l, x) in &roots {
-        if l.im > 0.0 {
-            modes.push(RawMode {
-                slow: (*l, *x),
-                fast: (l.conj(), conj6(x)),
-                overdamped: false,
-            });
-        } else if l.im == 0.0 {
-            reals.push((*l, *x));
+    for (l, x) in pairs {
+        let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
+        normalize(&mut x6);
+        if l.im < 0.0 {
+            continue;
         }
+        let was_complex = l.im > 0.0;
+        let (l, x6) = if refine {
+            let p = polish(q, l, &x6, 12);
+            if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) {
+                (p.lambda, p.x)
+            } else {
+                (l, x6)
+            }
+        } else {
+            (l, x6)
+        };
+        if l.im > 0.0 || !refine {
+            if l.im > 0.0 {
+                modes.push(RawMode {
+                    slow: (l, x6),
+                    fast: (l.conj(), conj6(&x6)),
+                    overdamped: false,
+                });
+            } else {
+                reals.push((l, x6));
+            }
+        } else if was_complex {
+            // a complex pair that refines onto the real axis: both roots of its functional
+            let m = mode_from_root(q, l, x6);
+            reals.push(m.slow);
+            reals.push(m.fast);
+        } else {
+            reals.push((l, x6));
+        }
+    }
+    if refine && (modes.len() * 2 + reals.len() != 12 || reals.len() % 2 != 0) {
+        // refinement merged or split roots: fall back to the unrefined linearisation
+        return dense_path(q, false);
     }
     if modes.len() * 2 + reals.len() != 12 || reals.len() % 2 != 0 {
         return Err(Error::Numerical(format!(

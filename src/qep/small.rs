@@ -331,6 +331,7 @@ pub fn polish_against(
         };
     }
     let mut it = 0;
+    let mut settled = false;
     while it < max_iter {
         it += 1;
         let qm = qmat(q, l);
@@ -364,8 +365,13 @@ pub fn polish_against(
         let dl = (ln - l).norm();
         x = xn;
         l = ln;
+        // converged: one more step after the root stops moving, since the vector (which
+        // sets the root through the functional) converges one order behind
         if dl <= 4.0 * f64::EPSILON * l.norm() {
-            break;
+            if settled {
+                break;
+            }
+            settled = true;
         }
     }
     Polished {
