@@ -190,8 +190,9 @@ pub fn small_k(model: &Model, dir: [f64; 3]) -> Option<SmallK> {
                 dsub[a][b] = s;
             }
         }
+        let big = 1e6 * (1.0 + dsub.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())));
         for a in c..3 {
-            dsub[a][a] = f64::MAX / 4.0; // padding, sorted last
+            dsub[a][a] = big * (a + 1) as f64; // uncoupled padding, sorted last
         }
         let (dv, dvec) = sym_eig3(&dsub);
         for a in 0..c {

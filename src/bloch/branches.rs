@@ -88,9 +88,13 @@ pub(crate) fn clusters(modes: &[RawMode]) -> Vec<Vec<usize>> {
     let mut group: Vec<usize> = (0..n).collect();
     for i in 0..n {
         for j in 0..i {
-            let (a, b) = (modes[i].slow.0, modes[j].slow.0);
-            let scale = a.norm().max(b.norm());
-            if (a - b).norm() <= 1e-9 * scale || scale == 0.0 {
+            // a cluster shares both roots of its modes (a static rotation and a free
+            // translation both have a root at 0, but not the same partner)
+            let close = |a: C64, b: C64| {
+                let scale = a.norm().max(b.norm());
+                (a - b).norm() <= 1e-9 * scale || scale == 0.0
+            };
+            if close(modes[i].slow.0, modes[j].slow.0) && close(modes[i].fast.0, modes[j].fast.0) {
                 let (gi, gj) = (group[i], group[j]);
                 for g in group.iter_mut() {
                     if *g == gi {
