@@ -2039,6 +2039,10 @@ mod tests {
         // degenerate figures still make valid documents
         let empty = Figure::new("", 2, 2, vec![Axes::default()]).to_svg();
         assert_eq!(check_xml(&empty), (1040.0, 720.0));
+        let mut tiny = fig.clone();
+        tiny.panel_width = 90.0;
+        tiny.panel_height = 60.0;
+        assert_eq!(check_xml(&tiny.to_svg()), (270.0, TITLE_BAND + 120.0));
         let none = Figure::new("t", 0, 0, vec![]).to_svg();
         check_xml(&none);
         let nan = Figure::new(
