@@ -21,13 +21,56 @@ fn main() -> grainwave::Result<()> {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
     println!("threads: {}", rayon::current_num_threads());
-    println!("{:<34} {:>10} {:>14} {:>12}", "case", "points", "points/s", "worst eta");
+    println!(
+        "{:<34} {:>10} {:>14} {:>12}",
+        "case", "points", "points/s", "worst eta"
+    );
     for (name, lat, zeta, rk, rd, dir, path) in [
-        ("FCC general (zeta .05, rD .5)", Lattice::fcc(), 0.05, 1.0, 0.5, [0.0, 0.0, 1.0], PathChoice::Auto),
-        ("FCC general, oblique k", Lattice::fcc(), 0.05, 1.0, 0.5, [0.3, -0.5, 0.8], PathChoice::Auto),
-        ("FCC proportional (rD = rK)", Lattice::fcc(), 0.05, 1.0, 1.0, [0.0, 0.0, 1.0], PathChoice::Auto),
-        ("BCC general (zeta .05, rD .5)", Lattice::bcc(), 0.05, 1.0, 0.5, [0.0, 0.0, 1.0], PathChoice::Auto),
-        ("FCC dense companion + refine", Lattice::fcc(), 0.05, 1.0, 0.5, [0.0, 0.0, 1.0], PathChoice::Dense),
+        (
+            "FCC general (zeta .05, rD .5)",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            [0.0, 0.0, 1.0],
+            PathChoice::Auto,
+        ),
+        (
+            "FCC general, oblique k",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            [0.3, -0.5, 0.8],
+            PathChoice::Auto,
+        ),
+        (
+            "FCC proportional (rD = rK)",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            1.0,
+            [0.0, 0.0, 1.0],
+            PathChoice::Auto,
+        ),
+        (
+            "BCC general (zeta .05, rD .5)",
+            Lattice::bcc(),
+            0.05,
+            1.0,
+            0.5,
+            [0.0, 0.0, 1.0],
+            PathChoice::Auto,
+        ),
+        (
+            "FCC dense companion + refine",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            [0.0, 0.0, 1.0],
+            PathChoice::Dense,
+        ),
     ] {
         let model = Model::new(lat, ContactLaw::nondimensional(zeta, rk, rd)?, 0.4)?;
         let mut solver = BlochSolver::new(model)?;
@@ -41,9 +84,16 @@ fn main() -> grainwave::Result<()> {
             let sweep = solver.sweep(&ks, Some(dir))?;
             let dt = t.elapsed().as_secs_f64();
             rates.push(count as f64 / dt);
-            worst = sweep.points.iter().map(|p| p.point.max_backward_error()).fold(worst, f64::max);
+            worst = sweep
+                .points
+                .iter()
+                .map(|p| p.point.max_backward_error())
+                .fold(worst, f64::max);
         }
-        println!("{name:<34} {count:>10} {:>14.0} {worst:>12.1e}", median(rates));
+        println!(
+            "{name:<34} {count:>10} {:>14.0} {worst:>12.1e}",
+            median(rates)
+        );
     }
     Ok(())
 }

@@ -14,6 +14,7 @@
 use crate::bloch::matrices::BlochQep;
 use crate::bloch::solve::RawMode;
 use crate::model::lattice::dot3;
+use crate::qep::cabs;
 use num_complex::Complex64 as C64;
 
 /// The four branch families.
@@ -91,8 +92,8 @@ pub(crate) fn clusters(modes: &[RawMode]) -> Vec<Vec<usize>> {
             // a cluster shares both roots of its modes (a static rotation and a free
             // translation both have a root at 0, but not the same partner)
             let close = |a: C64, b: C64| {
-                let scale = a.norm().max(b.norm());
-                (a - b).norm() <= 1e-9 * scale || scale == 0.0
+                let scale = cabs(a).max(cabs(b));
+                cabs(a - b) <= 1e-9 * scale || scale == 0.0
             };
             if close(modes[i].slow.0, modes[j].slow.0) && close(modes[i].fast.0, modes[j].fast.0) {
                 let (gi, gj) = (group[i], group[j]);
@@ -138,48 +139,57 @@ pub(crate) fn scores(q: &BlochQep, modes: &[RawMode], dir: [f64; 3]) -> Vec<[f64
     out
 }
 
-/// Labels maximising the total score, with multiplicities LA 1, TA 2, LO 1, TO 2.
+/// Labels maximising the total score, with multiplicities LA 1, TA 2, LO 1, TO 2
+/// (exhaustive over the 180 distinct labellings; no allocation in the search).
 pub fn assign(scores: &[[f64; 4]]) -> Vec<Branch> {
-    let n = scores.len();
-    let mut best = (f64::NEG_INFINITY, vec![Branch::LA; n]);
-    let mut current = vec![Branch::LA; n];
-    let mut left = [1usize, 2, 1, 2];
-    fn rec(
-        i: usize,
-        scores: &[[f64; 4]],
-        left: &mut [usize; 4],
-        current: &mut Vec<Branch>,
-        acc: f64,
-        best: &mut (f64, Vec<Branch>),
-    ) {
-        if i == scores.len() {
-            if acc > best.0 {
-                *best = (acc, current.clone());
-            }
-            return;
-        }
-        for (t, b) in Branch::ALL.iter().enumerate() {
-            if left[t] > 0 {
-                left[t] -= 1;
-                current[i] = *b;
-                rec(i + 1, scores, left, current, acc + scores[i][t], best);
-                left[t] += 1;
-            }
-        }
-    }
-    if n == 6 {
-        rec(0, scores, &mut left, &mut current, 0.0, &mut best);
-        best.1
-    } else {
+    if scores.len() != 6 {
         // not six modes (never for valid input): label each by its largest part
-        scores
+        return scores
             .iter()
             .map(|s| {
                 let t = (0..4).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(0);
                 Branch::ALL[t]
             })
-            .collect()
+            .collect();
     }
+    // choose the three acoustic modes (20 ways); inside each triple the LA (and among the
+    // others the LO) is the one with the largest L - T excess: exact, no search below that
+    let mut best = (f64::NEG_INFINITY, [Branch::TO; 6]);
+    for a in 0..6 {
+        for b in a + 1..6 {
+            for c in b + 1..6 {
+                let acoustic = [a, b, c];
+                let mut total = 0.0;
+                let mut labels = [Branch::TO; 6];
+                let (mut la, mut la_gain) = (a, f64::NEG_INFINITY);
+                let (mut lo, mut lo_gain) = (0, f64::NEG_INFINITY);
+                for i in 0..6 {
+                    let s = &scores[i];
+                    if acoustic.contains(&i) {
+                        total += s[1];
+                        labels[i] = Branch::TA;
+                        if s[0] - s[1] > la_gain {
+                            la_gain = s[0] - s[1];
+                            la = i;
+                        }
+                    } else {
+                        total += s[3];
+                        if s[2] - s[3] > lo_gain {
+                            lo_gain = s[2] - s[3];
+                            lo = i;
+                        }
+                    }
+                }
+                total += la_gain + lo_gain;
+                labels[la] = Branch::LA;
+                labels[lo] = Branch::LO;
+                if total > best.0 {
+                    best = (total, labels);
+                }
+            }
+        }
+    }
+    best.1.to_vec()
 }
 
 /// Branch labels of the six modes at one k.

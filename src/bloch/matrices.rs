@@ -49,6 +49,8 @@ pub struct BlochQep {
     pub damping: Mat6,
     pub pairs: Vec<PairTerm>,
     pub law: ContactLaw,
+    /// Frobenius norms ||M||, ||D||, ||K|| (for backward errors).
+    pub norms: [f64; 3],
 }
 
 /// The matrix N^x with N^x v = n x v (eq. 3-9).
@@ -84,8 +86,8 @@ impl BlochQep {
         let pairs: Vec<PairTerm> = model
             .lattice
             .pair_normals()
-            .into_iter()
-            .map(|n| {
+            .iter()
+            .map(|&n| {
                 // phi/2 = R k . n  (phi = 2 R k . n, eq. 4-2)
                 let half = dot3(rk, n);
                 let (s, c) = half.sin_cos();
@@ -98,14 +100,57 @@ impl BlochQep {
             add_pair_real(&mut stiffness, p, law.kn, law.kt);
             add_pair_real(&mut damping, p, law.dn, law.dt);
         }
+        let fro = |a: &Mat6| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+        let m = model.mass_diagonal();
+        let norms = [
+            m.iter().map(|v| v * v).sum::<f64>().sqrt(),
+            fro(&damping),
+            fro(&stiffness),
+        ];
         Self {
             k: rk,
-            m: model.mass_diagonal(),
+            m,
             stiffness,
             damping,
             pairs,
             law,
+            norms,
         }
+    }
+
+    /// (x^H D x, x^H K x) in one pass over the pairs (they share G x).
+    pub fn damping_stiffness_forms(&self, x: &[C64; 6]) -> (f64, f64) {
+        let law = self.law;
+        let (mut sd, mut sk) = (0.0, 0.0);
+        for p in &self.pairs {
+            let (gn, tang) = Self::pair_parts(p, x);
+            sd += law.dn * gn + law.dt * tang;
+            sk += law.kn * gn + law.kt * tang;
+        }
+        (4.0 * sd, 4.0 * sk)
+    }
+
+    /// |n . G x|^2 and |G x - n (n . G x)|^2 for one pair.
+    #[inline]
+    fn pair_parts(p: &PairTerm, x: &[C64; 6]) -> (f64, f64) {
+        let n = p.n;
+        let t = [x[3], x[4], x[5]];
+        let nxt = [
+            t[2] * n[1] - t[1] * n[2],
+            t[0] * n[2] - t[2] * n[0],
+            t[1] * n[0] - t[0] * n[1],
+        ];
+        let g = [
+            x[0] * p.s - nxt[0] * p.c,
+            x[1] * p.s - nxt[1] * p.c,
+            x[2] * p.s - nxt[2] * p.c,
+        ];
+        let gn = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
+        let mut tang = 0.0;
+        for i in 0..3 {
+            tang += (g[i] - gn * n[i]).norm_sqr();
+        }
+        (gn.norm_sqr(), tang)
     }
 
     /// x^H K x from the factor (>= 0, full relative accuracy).
@@ -130,24 +175,8 @@ impl BlochQep {
         }
         let mut sum = 0.0;
         for p in &self.pairs {
-            let n = p.n;
-            let mut g = [C64::new(0.0, 0.0); 3];
-            // n x theta, complex
-            let t = [x[3], x[4], x[5]];
-            let nxt = [
-                t[2] * n[1] - t[1] * n[2],
-                t[0] * n[2] - t[2] * n[0],
-                t[1] * n[0] - t[0] * n[1],
-            ];
-            for i in 0..3 {
-                g[i] = x[i] * p.s - nxt[i] * p.c;
-            }
-            let gn = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
-            let mut tang = 0.0;
-            for i in 0..3 {
-                tang += (g[i] - gn * n[i]).norm_sqr();
-            }
-            sum += a * gn.norm_sqr() + b * tang;
+            let (gn, tang) = Self::pair_parts(p, x);
+            sum += a * gn + b * tang;
         }
         4.0 * sum
     }
@@ -166,7 +195,7 @@ pub fn hermitian_matrices(model: &Model, rk: [f64; 3]) -> (CMat6, CMat6) {
     let zero = C64::new(0.0, 0.0);
     let mut kbar = [[zero; 6]; 6];
     let mut dbar = [[zero; 6]; 6];
-    for n in model.lattice.pair_normals() {
+    for &n in model.lattice.pair_normals() {
         let half = dot3(rk, n);
         let (s, c) = half.sin_cos();
         let sin_phi = 2.0 * s * c;

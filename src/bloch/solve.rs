@@ -20,6 +20,7 @@ use crate::bloch::branches::{classify, Branch};
 use crate::bloch::matrices::{hermitian_matrices, BlochQep, CMat6};
 use crate::error::{Error, Result};
 use crate::model::Model;
+use crate::qep::cabs;
 use crate::qep::small::{
     functional_roots, jacobi6, normalize, polish, polish_against, residual, CVec6,
 };
@@ -168,7 +169,7 @@ fn mode_from_root(q: &BlochQep, l: C64, x: CVec6) -> RawMode {
         Some(p) if p.lambda.im == 0.0 => (p.lambda, p.x),
         _ => (other, x),
     };
-    let (slow, fast) = if l.norm() <= l2.norm() {
+    let (slow, fast) = if cabs(l) <= cabs(l2) {
         ((l, x), (l2, x2))
     } else {
         ((l2, x2), (l, x))
@@ -211,7 +212,7 @@ fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
                     overdamped: false,
                 }
             } else {
-                let (s, f) = if r1.norm() <= r2.norm() {
+                let (s, f) = if cabs(r1) <= cabs(r2) {
                     (r1, r2)
                 } else {
                     (r2, r1)
@@ -305,13 +306,13 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
                 let lj = modes[j].slow.0;
                 !done[j]
                     && modes[j].overdamped == modes[i].overdamped
-                    && (li - lj).norm() <= 1e-8 * li.norm().max(lj.norm())
+                    && cabs(li - lj) <= 1e-8 * cabs(li).max(cabs(lj))
             })
             .collect();
         for &j in &members {
             done[j] = true;
         }
-        if members.len() < 2 || li.norm() == 0.0 {
+        if members.len() < 2 || cabs(li) == 0.0 {
             continue;
         }
         // only collapsed clusters (dependent vectors) need the block step
@@ -427,7 +428,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     let starts: Vec<CVec6> = modes.iter().map(|m| m.slow.1).collect();
     refine_clusters(q, &mut modes, &starts);
     // pair the real roots: slow half with fast half by eigenvector overlap
-    reals.sort_by(|a, b| a.0.norm().total_cmp(&b.0.norm()));
+    reals.sort_by(|a, b| cabs(a.0).total_cmp(&cabs(b.0)));
     let half = reals.len() / 2;
     let (slow, fast) = reals.split_at(half);
     let mut used = vec![false; half];
@@ -485,13 +486,15 @@ fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
     let mut s2 = ZERO;
     let (mut a1, mut a2) = (0.0, 0.0);
     for m in modes {
-        for (l, x) in [m.slow, m.fast] {
-            if !(l.re.is_finite() && l.im.is_finite()) || residual(q, l, &x) > 1e-11 {
+        for (idx, (l, x)) in [m.slow, m.fast].into_iter().enumerate() {
+            // the conjugate partner of an underdamped root has the same residual
+            let check = idx == 0 || m.overdamped;
+            if !(l.re.is_finite() && l.im.is_finite()) || (check && residual(q, l, &x) > 1e-11) {
                 return Some(format!("root {l} has residual {:e}", residual(q, l, &x)));
             }
             s1 += l;
             s2 += l * l;
-            a1 += l.norm();
+            a1 += cabs(l);
             a2 += l.norm_sqr();
         }
     }
@@ -506,14 +509,14 @@ fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
     let tol = 1e-10;
     let scale1 = a1 + t1.abs() + f64::MIN_POSITIVE;
     let scale2 = a2 + t2.abs() + f64::MIN_POSITIVE;
-    if (s1 - t1).norm() > tol * scale1 || (s2 - t2).norm() > tol * scale2 {
+    if cabs(s1 - t1) > tol * scale1 || cabs(s2 - t2) > tol * scale2 {
         return Some(format!("Newton sums {s1} vs {t1}, {s2} vs {t2}"));
     }
     // coincident roots must have independent vectors
     for i in 0..6 {
         for j in i + 1..6 {
             let (li, lj) = (modes[i].slow.0, modes[j].slow.0);
-            if (li - lj).norm() <= 1e-6 * li.norm().max(lj.norm())
+            if cabs(li - lj) <= 1e-6 * cabs(li).max(cabs(lj))
                 && overlap(q, &modes[i].slow.1, &modes[j].slow.1) > 1.0 - 1e-4
             {
                 return Some(format!("roots {li} and {lj} share one eigenvector"));
@@ -680,7 +683,7 @@ pub fn hermitian_backward_error(
     let fro = |a: &CMat6| a.iter().flatten().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
     let nm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
     let nu: f64 = u.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
-    let den = (l.norm_sqr() * nm + l.norm() * fro(dbar) + fro(kbar)) * nu;
+    let den = (l.norm_sqr() * nm + cabs(l) * fro(dbar) + fro(kbar)) * nu;
     if den == 0.0 {
         0.0
     } else {

@@ -5,6 +5,7 @@ use crate::bloch::branches::Branch;
 use crate::bloch::solve::{BlochPoint, BlochSolver};
 use crate::error::Result;
 use crate::model::units::khat_from_rk;
+use crate::qep::cabs;
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
 
@@ -118,8 +119,8 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
         for a in 0..n {
             for b in 0..a {
                 let (x, y) = (cur.modes[a].root.omega, cur.modes[b].root.omega);
-                let sc = x.norm().max(y.norm());
-                if (x - y).norm() <= 1e-9 * sc || sc == 0.0 {
+                let sc = cabs(x).max(cabs(y));
+                if cabs(x - y) <= 1e-9 * sc || sc == 0.0 {
                     cl[a] = cl[b];
                 }
             }

@@ -62,6 +62,9 @@ pub struct Lattice {
     normals: Vec<[f64; 3]>,
     /// Sphere positions in the primitive cell (units of R). One entry for Bravais lattices.
     basis: Vec<[f64; 3]>,
+    /// One normal of each +n/-n pair (derived from `normals`, cached: the Bloch matrices use
+    /// it at every wave vector).
+    pairs: Vec<[f64; 3]>,
 }
 
 /// Tolerance for "unit length" and "n and -n both present" in user normal lists.
@@ -91,11 +94,7 @@ impl Lattice {
             normals.push([a * h, 0.0, b * h]);
             normals.push([0.0, a * h, b * h]);
         }
-        Self {
-            kind: LatticeKind::Fcc,
-            normals,
-            basis: vec![[0.0; 3]],
-        }
+        Self::with_pairs(LatticeKind::Fcc, normals)
     }
 
     /// BCC: the 8 normals (+-1, +-1, +-1)/sqrt(3).
@@ -109,11 +108,7 @@ impl Lattice {
                 }
             }
         }
-        Self {
-            kind: LatticeKind::Bcc,
-            normals,
-            basis: vec![[0.0; 3]],
-        }
+        Self::with_pairs(LatticeKind::Bcc, normals)
     }
 
     /// Simple cubic: the 6 normals +-e_x, +-e_y, +-e_z.
@@ -126,11 +121,7 @@ impl Lattice {
                 normals.push(n);
             }
         }
-        Self {
-            kind: LatticeKind::Sc,
-            normals,
-            basis: vec![[0.0; 3]],
-        }
+        Self::with_pairs(LatticeKind::Sc, normals)
     }
 
     /// A user's list of contact normals. Each must be a unit vector (to 1e-9) and the list must
@@ -187,11 +178,7 @@ impl Lattice {
                 )));
             }
         }
-        Ok(Self {
-            kind: LatticeKind::Custom,
-            normals: unit,
-            basis: vec![[0.0; 3]],
-        })
+        Ok(Self::with_pairs(LatticeKind::Custom, unit))
     }
 
     /// Reads normals from a text file: one normal per line as three numbers separated by
@@ -254,8 +241,12 @@ impl Lattice {
 
     /// One representative of each +n/-n pair: the one whose first non-zero component is
     /// positive. The Bloch matrices are sums over these pairs (Hermitian by construction).
-    pub fn pair_normals(&self) -> Vec<[f64; 3]> {
-        self.normals
+    pub fn pair_normals(&self) -> &[[f64; 3]] {
+        &self.pairs
+    }
+
+    fn with_pairs(kind: LatticeKind, normals: Vec<[f64; 3]>) -> Self {
+        let pairs = normals
             .iter()
             .copied()
             .filter(|n| {
@@ -266,7 +257,13 @@ impl Lattice {
                     .unwrap_or(0.0);
                 first > 0.0
             })
-            .collect()
+            .collect();
+        Self {
+            kind,
+            normals,
+            basis: vec![[0.0; 3]],
+            pairs,
+        }
     }
 
     /// Edge a of the conventional cubic cell in units of R (nearest neighbours touch: 2R).

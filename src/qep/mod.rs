@@ -22,3 +22,10 @@ pub fn omega_from_lambda(l: C64) -> C64 {
 pub fn lambda_from_omega(w: C64) -> C64 {
     C64::new(-w.im, w.re)
 }
+
+/// |z| without hypot's overflow guard: the solvers work in non-dimensional units where
+/// |w| stays far from 1e154, and this is on the hot path of every sweep.
+#[inline]
+pub fn cabs(z: C64) -> f64 {
+    z.norm_sqr().sqrt()
+}

@@ -194,8 +194,7 @@ fn matvec(a: &Mat6, x: &CVec6) -> CVec6 {
 /// cancellation.
 pub fn functional_roots(q: &BlochQep, x: &CVec6, near: C64) -> (C64, C64) {
     let m = q.mass_form(x);
-    let d = q.damping_form(x);
-    let k = q.stiffness_form(x);
+    let (d, k) = q.damping_stiffness_forms(x);
     quadratic_roots(m, d, k, near)
 }
 
@@ -218,7 +217,7 @@ pub fn quadratic_roots(m: f64, d: f64, k: f64, near: C64) -> (C64, C64) {
         let big = -(hd + disc.sqrt()); // most negative
         let small = if big == 0.0 { 0.0 } else { kk / big };
         let (a, b) = (C64::new(small, 0.0), C64::new(big, 0.0));
-        if (a - near).norm() <= (b - near).norm() {
+        if (a - near).norm_sqr() <= (b - near).norm_sqr() {
             (a, b)
         } else {
             (b, a)
@@ -243,7 +242,7 @@ pub fn normalize(x: &mut CVec6) {
     if s == 0.0 {
         return;
     }
-    let phase = x[imax].conj() / x[imax].norm();
+    let phase = x[imax].conj() / best.sqrt();
     let f = phase / s.sqrt();
     for v in x.iter_mut() {
         *v *= f;
@@ -264,9 +263,8 @@ pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
     };
     let nr: f64 = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
     let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
-    let fro = |a: &Mat6| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-    let nm = q.m.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let denom = (l.norm_sqr() * nm + l.norm() * fro(&q.damping) + fro(&q.stiffness)) * nx;
+    let [nm, nd, nk] = q.norms;
+    let denom = (l.norm_sqr() * nm + l.norm_sqr().sqrt() * nd + nk) * nx;
     if denom == 0.0 {
         0.0
     } else {
@@ -331,7 +329,6 @@ pub fn polish_against(
         };
     }
     let mut it = 0;
-    let mut settled = false;
     while it < max_iter {
         it += 1;
         let qm = qmat(q, l);
@@ -362,16 +359,11 @@ pub fn polish_against(
         m_orthogonalize(q, &mut xn, against);
         normalize(&mut xn);
         let ln = functional_roots(q, &xn, l).0;
-        let dl = (ln - l).norm();
+        let dl = (ln - l).norm_sqr().sqrt();
         x = xn;
         l = ln;
-        // converged: one more step after the root stops moving, since the vector (which
-        // sets the root through the functional) converges one order behind
-        if dl <= 4.0 * f64::EPSILON * l.norm() {
-            if settled {
-                break;
-            }
-            settled = true;
+        if dl <= 4.0 * f64::EPSILON * l.norm_sqr().sqrt() {
+            break;
         }
     }
     Polished {
