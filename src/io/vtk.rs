@@ -1,1 +1,0 @@
-//! VTK output of mode shapes for ParaView (PolyData .vtp, .pvd collections).
