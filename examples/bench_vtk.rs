@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release --example bench_vtk` writes a 100,800-sphere FCC block (30 x 30 x 28
 //! cells) with random-phase complex displacements and rotations and its ~590,000 contacts,
-//! three times per encoding, and prints the median time and the file size.
+//! three times per encoding, and prints the median time and the file size (`--out DIR` keeps
+//! the files there).
 //!
 //! `cargo run --release --example bench_vtk -- --demo DIR` instead writes small demo sets
 //! that `tests/paraview_check.py` opens in ParaView: `DIR/raw/modes.pvd` (three Bloch modes
@@ -125,7 +126,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn bench() {
+fn bench(keep: Option<&Path>) {
     let t0 = Instant::now();
     let info = ModeInfo {
         omega: c(1.234, 0.01),
@@ -152,8 +153,10 @@ fn bench() {
         "FCC block: {n} spheres, {nc} contacts (built in {:.3} s)",
         t0.elapsed().as_secs_f64()
     );
-    let dir: PathBuf =
-        std::env::temp_dir().join(format!("grainwave_bench_vtk_{}", std::process::id()));
+    let dir: PathBuf = match keep {
+        Some(d) => d.to_path_buf(),
+        None => std::env::temp_dir().join(format!("grainwave_bench_vtk_{}", std::process::id())),
+    };
     println!("{:<28} {:>12} {:>10}", "variant", "size (MB)", "time (s)");
     for (label, encoding, contacts) in [
         ("raw, with contacts", Encoding::Raw, true),
@@ -161,7 +164,7 @@ fn bench() {
         ("base64, with contacts", Encoding::Base64, true),
     ] {
         let opts = VtkOptions { encoding, contacts };
-        let path = dir.join("mode.vtp");
+        let path = dir.join(format!("mode_{}.vtp", label.replace([',', ' '], "_")));
         let mut times = Vec::new();
         let mut size = 0;
         for _ in 0..3 {
@@ -175,7 +178,9 @@ fn bench() {
             median(times)
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 fn main() {
@@ -185,6 +190,12 @@ fn main() {
             let dir = args.get(i + 1).expect("--demo needs a folder");
             demo(Path::new(dir));
         }
-        None => bench(),
+        None => {
+            let keep = args
+                .iter()
+                .position(|a| a == "--out")
+                .map(|i| Path::new(args.get(i + 1).expect("--out needs a folder")).to_path_buf());
+            bench(keep.as_deref())
+        }
     }
 }

@@ -30,9 +30,11 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
 failures = []
+checked = []
 
 
 def check(cond, what):
+    checked.append(what)
     print(("ok    " if cond else "FAIL  ") + what)
     if not cond:
         failures.append(what)
@@ -144,6 +146,17 @@ def output_at(proxy, t):
     return got
 
 
+def oblique_camera(view):
+    """Looks at the block from a corner, z up, and fits it in the view."""
+    view.ResetCamera()
+    cam = view.GetActiveCamera()
+    fx, fy, fz = cam.GetFocalPoint()
+    cam.SetPosition(fx - 30, fy - 45, fz + 25)
+    cam.SetViewUp(0, 0, 1)
+    view.ResetCamera()
+    cam.Zoom(1.15)
+
+
 def paraview_checks(d, out):
     import paraview.simple as pv
 
@@ -199,21 +212,13 @@ def paraview_checks(d, out):
 
     view = pv.CreateView("RenderView")
     view.ViewSize = [1200, 800]
-    view.Background = [1, 1, 1]
-    try:
-        view.UseColorPaletteForBackground = 0
-    except AttributeError:
-        pass
     view.OrientationAxesVisibility = 1
     disp = pv.Show(glyph, view)
     pv.ColorBy(disp, ("POINTS", "displacement", "Magnitude"))
     disp.RescaleTransferFunctionToDataRange(True, False)
     disp.SetScalarBarVisibility(view, True)
     view.ViewTime = 0.0
-    view.CameraPosition = [-14, -22, 16]
-    view.CameraFocalPoint = [5.5, 5.5, 4]
-    view.CameraViewUp = [0, 0, 1]
-    view.ResetCamera()
+    oblique_camera(view)
     pv.Render(view)
     png = os.path.join(out, "animate_modes.png")
     pv.SaveScreenshot(png, view, ImageResolution=[1200, 800])
@@ -243,7 +248,9 @@ def paraview_checks(d, out):
 
     glyph2 = pv.Glyph(Input=warp, GlyphType="Sphere")
     glyph2.ScaleArray = ["POINTS", "radius"]
-    glyph2.ScaleFactor = 1.8
+    # Smaller spheres here, so that the contact lines (coloured by their instantaneous
+    # relative displacement) show between them.
+    glyph2.ScaleFactor = 1.0
     glyph2.GlyphMode = "All Points"
     glyph2.OrientationArray = ["POINTS", "No orientation array"]
     glyph2.GlyphType.ThetaResolution = 24
@@ -253,9 +260,12 @@ def paraview_checks(d, out):
     lines = pv.Show(warp, view)
     pv.ColorBy(lines, ("CELLS", "relative_displacement"))
     lines.LineWidth = 2.0
+    lines.SetScalarBarVisibility(view, True)
     view.ViewTime = 0.25
     pv.Render(view)
     d2.RescaleTransferFunctionToDataRange(True, False)
+    lines.RescaleTransferFunctionToDataRange(True, False)
+    pv.Render(view)
     png2 = os.path.join(out, "phase_series.png")
     pv.SaveScreenshot(png2, view, ImageResolution=[1200, 800])
     check(os.path.getsize(png2) > 10000, f"screenshot {png2}")
@@ -276,8 +286,12 @@ def main():
         print("(paraview not importable: VTK reader checks only; run under pvbatch for more)")
     if have_paraview:
         paraview_checks(d, out)
-    print(f"{len(failures)} failed")
-    sys.exit(1 if failures else 0)
+    print(f"{len(checked) - len(failures)} passed, {len(failures)} failed")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # os._exit: under Xvfb, pvbatch's OpenGL teardown can raise an X error (GLXBadContext)
+    # after every check has run, which would turn the exit status to 1.
+    os._exit(1 if failures else 0)
 
 
 if __name__ == "__main__":

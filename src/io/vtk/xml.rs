@@ -31,6 +31,30 @@ pub enum Encoding {
     Base64,
 }
 
+impl std::fmt::Display for Encoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Encoding::Raw => "raw",
+            Encoding::Base64 => "base64",
+        })
+    }
+}
+
+impl std::str::FromStr for Encoding {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "raw" | "binary" => Ok(Encoding::Raw),
+            "base64" => Ok(Encoding::Base64),
+            _ => Err(Error::invalid(
+                "vtk encoding",
+                s,
+                "expected raw or base64 (ASCII is not offered: too large for real blocks)",
+            )),
+        }
+    }
+}
+
 /// The values of one array, in VTK's scalar types.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) enum Values {
@@ -376,11 +400,7 @@ impl PolyData {
             let _ = writeln!(x, "      </{tag}>");
         }
         x.push_str("    </Piece>\n  </PolyData>\n");
-        let enc_name = match encoding {
-            Encoding::Raw => "raw",
-            Encoding::Base64 => "base64",
-        };
-        let _ = write!(x, "  <AppendedData encoding=\"{enc_name}\">\n   _");
+        let _ = write!(x, "  <AppendedData encoding=\"{encoding}\">\n   _");
 
         write_streaming_atomic(path, |out| {
             out.write_all(x.as_bytes())?;
@@ -563,6 +583,14 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn encodings_parse_and_print() {
+        for e in [Encoding::Raw, Encoding::Base64] {
+            assert_eq!(e.to_string().parse::<Encoding>().unwrap(), e);
+        }
+        assert!("ascii".parse::<Encoding>().is_err());
     }
 
     #[test]
