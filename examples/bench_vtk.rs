@@ -8,7 +8,8 @@
 //! `cargo run --release --example bench_vtk -- --demo DIR` instead writes small demo sets
 //! that `tests/paraview_check.py` opens in ParaView: `DIR/raw/modes.pvd` (three Bloch modes
 //! of an FCC block, raw appended data), `DIR/base64/modes.pvd` (the same, base64) and
-//! `DIR/phase/mode_0002_phase.pvd` (a damped travelling mode, 24 frames with decay).
+//! `DIR/phase/mode_0002_phase.pvd` (a damped travelling mode, 24 frames with decay) and
+//! `DIR/degenerate/modes.pvd` (the same shapes with a repeated Re w and a w = 0 mode).
 
 use grainwave::io::vtk::{
     bloch_mode_shape, write_mode_vtp, write_modes, write_phase_series, Encoding, ModeInfo,
@@ -23,11 +24,14 @@ fn c(re: f64, im: f64) -> C64 {
     C64::new(re, im)
 }
 
+/// A demo mode: index, R k, U0 = [u; R theta], omega, branch.
+type DemoSpec = (usize, [f64; 3], [C64; 6], C64, &'static str);
+
 /// The demo modes: a longitudinal and a transverse wave along x and a damped mixed one.
 fn demo_modes() -> Vec<ModeShape> {
     let lat = Lattice::fcc();
     let z = c(0.0, 0.0);
-    let specs: [(usize, [f64; 3], [C64; 6], C64, &str); 3] = [
+    let specs: [DemoSpec; 3] = [
         (
             0,
             [0.35, 0.0, 0.0],
@@ -88,6 +92,20 @@ fn demo(dir: &Path) {
             w.bytes
         );
     }
+    // Degenerate modes (equal Re w, as a TA pair) and a rigid-body mode (w = 0): modes.pvd
+    // must keep them apart so that Animate Modes can select each.
+    let mut degenerate = modes.clone();
+    degenerate[0].info.omega = C64::new(0.0, 0.0);
+    degenerate[1].info.omega = C64::new(0.5, 0.001);
+    degenerate[2].info.omega = C64::new(0.5, 0.002);
+    let w = write_modes(&dir.join("degenerate"), &degenerate, &VtkOptions::default())
+        .expect("write degenerate modes");
+    println!(
+        "{} ({} files, {} bytes)",
+        w.collection.display(),
+        w.pieces.len(),
+        w.bytes
+    );
     let w = write_phase_series(
         &dir.join("phase"),
         &modes[2],

@@ -192,6 +192,24 @@ def paraview_checks(d, out):
               f"Animate Modes t={t}: points moved by {factor:+.3f} Re(U) "
               f"(max |moved| {np.max(np.abs(moved)):.4f}, error {err:.1e})")
 
+    # Repeated Re w (and w = 0): every mode keeps its own time step and Animate Modes shows
+    # each one's own displacement.
+    dreader = pv.PVDReader(FileName=os.path.join(d, "degenerate", "modes.pvd"))
+    dreader.UpdatePipelineInformation()
+    dts = list(dreader.TimestepValues)
+    check(len(dts) == 3 and dts[0] == 0.0 and dts[1] == 0.5 and 0.5 < dts[2] < 0.5 + 1e-6,
+          f"degenerate modes.pvd keeps three distinct time steps {dts}")
+    dreader.UpdatePipeline(dts[0])
+    danim = pv.AnimateModes(Input=dreader)
+    danim.DisplacementPreapplied = 0
+    for shape, f in [(1, "mode_0000.vtp"), (2, "mode_0001.vtp"), (3, "mode_0002.vtp")]:
+        danim.ModeShape = shape
+        m = read(os.path.join(d, "degenerate", f))
+        got = output_at(danim, 0.0)
+        moved = vtk_to_numpy(got.GetPoints().GetData()) - vtk_to_numpy(m.GetPoints().GetData())
+        err = np.max(np.abs(moved - point_array(m, "displacement")))
+        check(err < 1e-9, f"degenerate set: Mode Shape {shape} shows {f} (error {err:.1e})")
+
     glyph = pv.Glyph(Input=anim, GlyphType="Sphere")
     glyph.ScaleArray = ["POINTS", "radius"]
     # ParaView's sphere glyph has radius 0.5: a factor 2 draws the true radius; 1.8 leaves

@@ -168,9 +168,8 @@ mod tests {
             }
             assert_eq!(contacts.len(), brute, "{}", lat.kind());
             for c in &contacts {
-                for i in 0..3 {
-                    assert!((pos[c.b][i] - pos[c.a][i] - 2.0 * c.normal[i]).abs() < 1e-12);
-                }
+                let (a, b) = (pos[c.a], pos[c.b]);
+                assert!((0..3).all(|i| (b[i] - a[i] - 2.0 * c.normal[i]).abs() < 1e-12));
             }
         }
     }
