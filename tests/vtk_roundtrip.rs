@@ -673,3 +673,31 @@ fn malformed_shapes_are_errors_and_write_nothing() {
     assert_eq!(s.rotation[0], [c(1., 0.), c(0., 2.), c(-1., 1.)]);
     assert!(ModeShape::from_generalised(vec![[0.0; 3]], vec![], &g, info(0, c(1., 0.))).is_err());
 }
+
+#[test]
+fn larger_blocks_of_every_lattice_round_trip_in_vtkio() {
+    let dir = tmpdir("larger");
+    for lat in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        let mode = bloch_mode_shape(&lat, RK, U0, [6, 5, 4], info(1, c(0.7, 0.01))).unwrap();
+        let p = dir.join(format!("{}.vtp", lat.kind()));
+        let opts = VtkOptions {
+            encoding: Encoding::Base64,
+            ..Default::default()
+        };
+        write_mode_vtp(&p, &mode, &opts).unwrap();
+        let r = read_vtkio(&p);
+        let pts: Vec<f64> = mode.positions.iter().flatten().copied().collect();
+        assert_eq!(r.points, pts);
+        assert_eq!(
+            r.point["displacement_im"].1,
+            flat(&mode.displacement, |z| z.im)
+        );
+        let nc = mode.contacts.as_ref().unwrap().len();
+        assert_eq!(r.lines.1.len(), nc);
+        let rel = &r.cell["relative_displacement"].1;
+        assert_eq!(
+            &rel[mode.len()..],
+            &relative_displacement_magnitudes(&mode)[..]
+        );
+    }
+}
