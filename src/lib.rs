@@ -17,6 +17,7 @@
 
 pub mod bloch;
 pub mod error;
+pub mod finite;
 pub mod io;
 pub mod model;
 pub mod qep;

@@ -1,2 +1,14 @@
 //! Finite blocks of spheres: positions and contacts, global sparse M, D, K, and their damped
 //! modes near a target frequency (shift-invert iteration on the QEP).
+//!
+//! * [`block`]: Nx x Ny x Nz cubic cells of FCC, BCC or SC, periodic or free per axis.
+//! * [`assemble`]: global sparse M (diagonal), D, K (one 6x6 block pattern per contact).
+//! * [`eigs`]: the modes: dense linearisation for small blocks, shift-invert block
+//!   Krylov-Schur on the QEP linearisation, or shift-invert Lanczos on (K, M) when the damping
+//!   is proportional.
+
+pub mod assemble;
+pub mod block;
+
+pub use assemble::Matrices;
+pub use block::{Block, Boundary, Contact};

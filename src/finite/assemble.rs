@@ -1,0 +1,246 @@
+//! Global sparse M, D, K of a block (eqs. 3-4 to 3-8), 6 DOF per sphere (U = [u; R theta]).
+//!
+//! Contact c between p and q with unit normal n (p -> q) has the relative displacement
+//! Delta = u_p - u_q - N^x (R theta_p + R theta_q) = G_p U_p + G_q U_q with
+//! G_p = [I, -N^x], G_q = [-I, -N^x] (3x6). Its force on p is f = -S Delta - Dc dDelta/dt with
+//! S = kn nn + kt (I - nn), Dc = dn nn + dt (I - nn) (eq. 3-6), and the generalised forces are
+//! F_p = G_p^T f, F_q = G_q^T f. Each contact therefore adds G^T S G to K and G^T Dc G to D
+//! (G = [G_p, G_q]): symmetric positive semidefinite by construction. M is diagonal,
+//! m [1, 1, 1, Q, Q, Q] per sphere.
+//!
+//! K and D share one pattern (the sphere adjacency, self included), stored once as CSC with
+//! sorted row indices; assembly touches each contact once (time linear in the contacts).
+
+use crate::bloch::matrices::cross_matrix;
+use crate::finite::block::Block;
+use crate::model::Model;
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use num_complex::Complex64 as C64;
+use rayon::prelude::*;
+
+type B6 = [[f64; 6]; 6];
+
+/// The global matrices of a block.
+#[derive(Debug, Clone)]
+pub struct Matrices {
+    /// Degrees of freedom (6 per sphere).
+    pub n: usize,
+    /// Diagonal of M.
+    pub mass: Vec<f64>,
+    /// CSC column pointers of the shared K/D pattern (n + 1 entries).
+    pub col_ptr: Vec<usize>,
+    /// CSC row indices (sorted within each column).
+    pub row_idx: Vec<usize>,
+    /// Values of K on the pattern.
+    pub k: Vec<f64>,
+    /// Values of D on the pattern.
+    pub d: Vec<f64>,
+}
+
+/// Adds a G_a^T S G_b block: G = [e I, -N^x] with e = +1 (p side) or -1 (q side).
+fn contact_block(out: &mut B6, ea: f64, eb: f64, n: [f64; 3], a: f64, b: f64) {
+    let nx = cross_matrix(n);
+    // S = (a - b) nn + b I ; S N^x = b N^x ; (N^x)^T S N^x = b (I - nn); N^x^T = -N^x
+    for i in 0..3 {
+        for j in 0..3 {
+            let nn = n[i] * n[j];
+            let id = if i == j { 1.0 } else { 0.0 };
+            let s = (a - b) * nn + b * id;
+            // uu: ea eb S
+            out[i][j] += ea * eb * s;
+            // u-theta: G_a^T: rows u -> ea I ; cols theta of G_b: -N^x => ea * (S * -N^x) = -ea b N^x
+            out[i][j + 3] += -ea * b * nx[i][j];
+            // theta-u: (-N^x)^T S (eb I) = N^x S eb = eb b N^x
+            out[i + 3][j] += eb * b * nx[i][j];
+            // theta-theta: (N^x)^T S N^x = b (I - nn)
+            out[i + 3][j + 3] += b * (id - nn);
+        }
+    }
+}
+
+impl Matrices {
+    /// Assembles M, D, K of the block for the model's contact law and Q.
+    pub fn assemble(block: &Block, model: &Model) -> Self {
+        let ns = block.len();
+        let law = model.law;
+        // adjacency: self first, then neighbours; sorted later
+        let mut adj: Vec<Vec<usize>> = (0..ns).map(|p| vec![p]).collect();
+        for c in block.contacts() {
+            if !adj[c.p].contains(&c.q) {
+                adj[c.p].push(c.q);
+            }
+            if !adj[c.q].contains(&c.p) {
+                adj[c.q].push(c.p);
+            }
+        }
+        for a in adj.iter_mut() {
+            a.sort_unstable();
+        }
+        let mut kb: Vec<Vec<B6>> = adj.iter().map(|a| vec![[[0.0; 6]; 6]; a.len()]).collect();
+        let mut db = kb.clone();
+        let slot = |adj: &Vec<Vec<usize>>, p: usize, q: usize| adj[p].binary_search(&q).unwrap();
+        for c in block.contacts() {
+            let (p, q, n) = (c.p, c.q, c.n);
+            for (ea, ra) in [(1.0, p), (-1.0, q)] {
+                for (eb, rb) in [(1.0, p), (-1.0, q)] {
+                    // block (ra, rb): rows of sphere ra, cols of sphere rb; stored in column
+                    // sphere rb's list at row sphere ra
+                    let s = slot(&adj, rb, ra);
+                    contact_block(&mut kb[rb][s], ea, eb, n, law.kn, law.kt);
+                    contact_block(&mut db[rb][s], ea, eb, n, law.dn, law.dt);
+                }
+            }
+        }
+        let n = 6 * ns;
+        let nnz: usize = adj.iter().map(|a| 36 * a.len()).sum();
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(nnz);
+        let mut k = Vec::with_capacity(nnz);
+        let mut d = Vec::with_capacity(nnz);
+        col_ptr.push(0);
+        for p in 0..ns {
+            for cj in 0..6 {
+                for (s, &q) in adj[p].iter().enumerate() {
+                    for ri in 0..6 {
+                        row_idx.push(6 * q + ri);
+                        // kb[p][s] holds block (row sphere q, col sphere p)
+                        k.push(kb[p][s][ri][cj]);
+                        d.push(db[p][s][ri][cj]);
+                    }
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let md = model.mass_diagonal();
+        let mass = (0..n).map(|i| md[i % 6]).collect();
+        Self {
+            n,
+            mass,
+            col_ptr,
+            row_idx,
+            k,
+            d,
+        }
+    }
+
+    /// Stored entries of the K/D pattern.
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    fn symbolic(&self) -> SymbolicSparseColMat<usize> {
+        SymbolicSparseColMat::new_checked(
+            self.n,
+            self.n,
+            self.col_ptr.clone(),
+            None,
+            self.row_idx.clone(),
+        )
+    }
+
+    /// K as a faer sparse matrix.
+    pub fn stiffness(&self) -> SparseColMat<usize, f64> {
+        SparseColMat::new(self.symbolic(), self.k.clone())
+    }
+
+    /// D as a faer sparse matrix.
+    pub fn damping(&self) -> SparseColMat<usize, f64> {
+        SparseColMat::new(self.symbolic(), self.d.clone())
+    }
+
+    /// Values of a K + b D + c M on the pattern (the diagonal is always stored).
+    fn combine<T: Copy + Send + Sync>(
+        &self,
+        f: impl Fn(f64, f64, Option<f64>) -> T + Sync,
+    ) -> Vec<T> {
+        (0..self.n)
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                let r = self.col_ptr[j]..self.col_ptr[j + 1];
+                let f = &f;
+                r.map(move |idx| {
+                    let i = self.row_idx[idx];
+                    f(
+                        self.k[idx],
+                        self.d[idx],
+                        if i == j { Some(self.mass[j]) } else { None },
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// Q(s) = s^2 M + s D + K (complex) on the shared pattern.
+    pub fn pencil(&self, s: C64) -> SparseColMat<usize, faer::c64> {
+        let s2 = s * s;
+        let val = self.combine(|k, d, m| {
+            let v = C64::new(k, 0.0) + s * d + s2 * m.unwrap_or(0.0);
+            faer::c64::new(v.re, v.im)
+        });
+        SparseColMat::new(self.symbolic(), val)
+    }
+
+    /// K - sigma M (real) on the shared pattern.
+    pub fn shifted_stiffness(&self, sigma: f64) -> SparseColMat<usize, f64> {
+        let val = self.combine(|k, _, m| k - sigma * m.unwrap_or(0.0));
+        SparseColMat::new(self.symbolic(), val)
+    }
+
+    /// y = A x for the symmetric pattern matrix with values `val` (row i = column i).
+    pub fn apply_sym(&self, val: &[f64], x: &[C64], y: &mut [C64]) {
+        y.par_iter_mut().enumerate().for_each(|(i, yi)| {
+            let mut acc = C64::new(0.0, 0.0);
+            for idx in self.col_ptr[i]..self.col_ptr[i + 1] {
+                acc += x[self.row_idx[idx]] * val[idx];
+            }
+            *yi = acc;
+        });
+    }
+
+    /// Q(lambda) x = lambda^2 M x + lambda D x + K x.
+    pub fn apply_pencil(&self, lambda: C64, x: &[C64]) -> Vec<C64> {
+        let l2 = lambda * lambda;
+        let mut out = vec![C64::new(0.0, 0.0); self.n];
+        out.par_iter_mut().enumerate().for_each(|(i, yi)| {
+            let mut acc = x[i] * (l2 * self.mass[i]);
+            for idx in self.col_ptr[i]..self.col_ptr[i + 1] {
+                let xv = x[self.row_idx[idx]];
+                acc += xv * (lambda * self.d[idx]) + xv * self.k[idx];
+            }
+            *yi = acc;
+        });
+        out
+    }
+
+    /// Frobenius norms (||M||, ||D||, ||K||) for backward errors.
+    pub fn norms(&self) -> (f64, f64, f64) {
+        let f = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        (f(&self.mass), f(&self.d), f(&self.k))
+    }
+
+    /// Backward error of an approximate eigenpair (w, x) of the QEP, lambda = j w:
+    /// eta = ||Q(lambda) x|| / ((|lambda|^2 ||M|| + |lambda| ||D|| + ||K||) ||x||).
+    pub fn backward_error(&self, omega: C64, x: &[C64]) -> f64 {
+        let lambda = crate::qep::lambda_from_omega(omega);
+        let r = self.apply_pencil(lambda, x);
+        let (nm, nd, nk) = self.norms();
+        let nr = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let nx = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let a = lambda.norm();
+        nr / ((a * a * nm + a * nd + nk) * nx)
+    }
+
+    /// Dense copies (K, D) row-major, for small blocks (tests, dense path).
+    pub fn dense(&self) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+        let mut k = vec![vec![0.0; self.n]; self.n];
+        let mut d = vec![vec![0.0; self.n]; self.n];
+        for j in 0..self.n {
+            for idx in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let i = self.row_idx[idx];
+                k[i][j] += self.k[idx];
+                d[i][j] += self.d[idx];
+            }
+        }
+        (k, d)
+    }
+}
