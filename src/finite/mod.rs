@@ -12,3 +12,6 @@ pub mod block;
 
 pub use assemble::Matrices;
 pub use block::{Block, Boundary, Contact};
+pub mod eigs;
+
+pub use eigs::{solve_modes, FiniteMode, ModeOptions, ModePath, ModeSolution, Timings};

@@ -7,6 +7,7 @@
 //!   and the baseline to beat).
 
 pub mod linearize;
+pub mod shift_invert;
 pub mod small;
 
 use num_complex::Complex64 as C64;

@@ -1,0 +1,786 @@
+//! Damped modes of a finite block: the QEP (lambda^2 M + lambda D + K) U = 0, lambda = j w.
+//!
+//! Three paths, chosen automatically ([`ModePath`]):
+//! * **Dense** (small blocks, or on request): faer's dense eigensolver on the companion
+//!   linearisation; every root.
+//! * **Shift-invert QEP**: one sparse complex LU of Q(s) = s^2 M + s D + K at s = j w0, and
+//!   block Krylov-Schur ([`crate::qep::shift_invert`]) on the linearisation
+//!   A z = lambda B z, A = [[0, I], [-K, -D]], B = diag(I, M), whose shift-inverted operator
+//!   (A - s B)^-1 B [u; v] = [x; u + s x], x = -Q(s)^-1 (M v + (D + s M) u), needs only solves
+//!   with Q(s). Eigenvalues theta = 1 / (lambda - s).
+//! * **Proportional** (D = c K, including no damping): K x = mu M x by shift-invert block
+//!   Lanczos in real arithmetic on the symmetric M^1/2 (K - sigma M)^-1 M^1/2, then each mu
+//!   gives the two QEP roots of lambda^2 + c mu lambda + mu = 0. Cheaper and exact.
+//!
+//! Every mode carries its backward error from the original sparse M, D, K. Degenerate
+//! clusters are returned whole: the requested count is extended to the end of the cluster it
+//! cuts, one more (guard) Ritz value must converge so that the cut is a real gap, and the
+//! block size is at least the largest cluster the block's symmetry allows.
+
+use crate::error::{Error, Result};
+use crate::finite::assemble::Matrices;
+use crate::qep::shift_invert::{block_krylov_schur, KrylovOptions, KrylovProgress};
+use crate::qep::{lambda_from_omega, omega_from_lambda};
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat, MatRef};
+use num_complex::Complex64 as C64;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Which solver ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModePath {
+    Dense,
+    ShiftInvertQep,
+    ProportionalLanczos,
+}
+
+impl std::fmt::Display for ModePath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ModePath::Dense => "dense companion linearisation (all roots)",
+            ModePath::ShiftInvertQep => {
+                "shift-invert block Krylov-Schur on the QEP linearisation (complex sparse LU)"
+            }
+            ModePath::ProportionalLanczos => {
+                "proportional damping: shift-invert block Lanczos on (K, M) in real arithmetic"
+            }
+        })
+    }
+}
+
+/// What to compute and how hard to try.
+#[derive(Debug, Clone)]
+pub struct ModeOptions {
+    /// Target frequency what0 (real, finite).
+    pub target: f64,
+    /// Number of modes nearest the target (extended to whole clusters).
+    pub nev: usize,
+    /// Instead of nev: all modes with Re w in [a, b].
+    pub window: Option<(f64, f64)>,
+    /// Relative Ritz residual tolerance.
+    pub tol: f64,
+    /// Block size (None: 48 when an axis is periodic, the order of the cubic group, else 16).
+    pub block: Option<usize>,
+    /// Krylov subspace size (None: automatic).
+    pub max_dim: Option<usize>,
+    pub max_restarts: usize,
+    /// Relative gap below which two eigenvalues belong to one cluster.
+    pub cluster_tol: f64,
+    /// Force the dense path.
+    pub dense: bool,
+    /// Never take the proportional fast path.
+    pub general: bool,
+    /// Proportionality factor c of D = c K, if any (from the contact law).
+    pub proportional: Option<f64>,
+    /// Largest degenerate cluster the block's symmetry allows (sets the default block size).
+    pub max_cluster: usize,
+}
+
+impl Default for ModeOptions {
+    fn default() -> Self {
+        Self {
+            target: 1.0,
+            nev: 20,
+            window: None,
+            tol: 1e-10,
+            block: None,
+            max_dim: None,
+            max_restarts: 300,
+            cluster_tol: 1e-8,
+            dense: false,
+            general: false,
+            proportional: None,
+            max_cluster: 16,
+        }
+    }
+}
+
+/// One damped mode of the block.
+#[derive(Debug, Clone)]
+pub struct FiniteMode {
+    /// Complex frequency what (Im > 0 is decay).
+    pub omega: C64,
+    /// eta = ||Q(lambda) x|| / ((|lambda|^2 ||M|| + |lambda| ||D|| + ||K||) ||x||).
+    pub backward_error: f64,
+    /// Per sphere [u; R theta], unit 2-norm over the block.
+    pub vector: Vec<[C64; 6]>,
+    /// Index of its degenerate cluster (modes of one cluster share it).
+    pub cluster: usize,
+}
+
+/// Seconds per phase.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Timings {
+    pub factorization: f64,
+    pub iteration: f64,
+    pub postprocess: f64,
+}
+
+/// The modes with the facts of how they were found.
+#[derive(Debug, Clone)]
+pub struct ModeSolution {
+    /// Sorted by distance from the target.
+    pub modes: Vec<FiniteMode>,
+    pub path: ModePath,
+    /// The shift actually used, as a frequency (perturbed when the target was singular).
+    pub shift: C64,
+    pub timings: Timings,
+    /// Notes a user should see (perturbed shifts, cluster warnings).
+    pub messages: Vec<String>,
+    pub applications: usize,
+    pub block_applications: usize,
+    pub restarts: usize,
+    pub block: usize,
+    pub max_dim: usize,
+}
+
+fn check_options(mat: &Matrices, o: &ModeOptions) -> Result<()> {
+    if !o.target.is_finite() {
+        return Err(Error::invalid("target", o.target, "must be finite"));
+    }
+    if let Some((a, b)) = o.window {
+        if !(a.is_finite() && b.is_finite()) || a >= b {
+            return Err(Error::invalid(
+                "window",
+                format!("{a}:{b}"),
+                "must be finite with A < B (an empty window has no modes)",
+            ));
+        }
+    } else if o.nev == 0 || o.nev > 2 * mat.n {
+        return Err(Error::invalid(
+            "nev",
+            o.nev,
+            format!("must be between 1 and {} (2 x DOF roots)", 2 * mat.n),
+        ));
+    }
+    if !(o.tol > 0.0 && o.tol < 1.0) {
+        return Err(Error::invalid("tol", o.tol, "must be in (0, 1)"));
+    }
+    if o.block == Some(0) {
+        return Err(Error::invalid("block", 0, "must be >= 1"));
+    }
+    Ok(())
+}
+
+/// Picks the final modes from roots (omega, x): nev nearest the target (whole clusters) or
+/// all in the window. Returns indices in distance order with cluster ids.
+fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
+    let w0 = C64::new(o.target, 0.0);
+    let mut idx: Vec<usize> = (0..roots.len()).collect();
+    let dist = |i: usize| (roots[i] - w0).norm();
+    idx.sort_by(|&a, &b| dist(a).total_cmp(&dist(b)));
+    let keep: Vec<usize> = match o.window {
+        Some((a, b)) => idx
+            .into_iter()
+            .filter(|&i| roots[i].re >= a && roots[i].re <= b)
+            .collect(),
+        None => {
+            let mut p = o.nev.min(idx.len());
+            while p < idx.len() && same_cluster(roots[idx[p - 1]], roots[idx[p]], w0, o) {
+                p += 1;
+            }
+            idx.truncate(p);
+            idx
+        }
+    };
+    // cluster ids: group equal omegas (within tolerance)
+    let mut out: Vec<(usize, usize)> = Vec::with_capacity(keep.len());
+    let mut reps: Vec<C64> = Vec::new();
+    for i in keep {
+        let w = roots[i];
+        let scale = w.norm().max(1e-3);
+        let c = reps
+            .iter()
+            .position(|r| (r - w).norm() <= o.cluster_tol.max(1e-9) * 10.0 * scale);
+        let c = c.unwrap_or_else(|| {
+            reps.push(w);
+            reps.len() - 1
+        });
+        out.push((i, c));
+    }
+    out
+}
+
+fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
+    let (da, db) = ((a - w0).norm(), (b - w0).norm());
+    (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
+}
+
+fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
+    let nrm = x
+        .iter()
+        .map(|v| v.norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    x.chunks(6)
+        .map(|c| {
+            let mut o = [C64::new(0.0, 0.0); 6];
+            for i in 0..6 {
+                o[i] = c[i] / nrm;
+            }
+            o
+        })
+        .collect()
+}
+
+/// All 2n roots by the dense companion linearisation (blocks up to a few thousand DOF).
+pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
+    let (k, d) = mat.dense();
+    let pairs = crate::qep::linearize::companion_eig(&mat.mass, &d, &k)?;
+    Ok(pairs
+        .into_iter()
+        .map(|(l, x)| (omega_from_lambda(l), x))
+        .collect())
+}
+
+/// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X.
+fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
+    let n = mat.n;
+    let cols: Vec<Vec<c64>> = (0..x.ncols())
+        .into_par_iter()
+        .map(|j| {
+            let xj = x.col(j);
+            (0..n)
+                .map(|i| {
+                    let mut acc = c64::new(0.0, 0.0);
+                    for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
+                        acc += xj[mat.row_idx[idx]] * val[idx];
+                    }
+                    acc
+                })
+                .collect()
+        })
+        .collect();
+    Mat::from_fn(n, x.ncols(), |i, j| cols[j][i])
+}
+
+fn default_block(o: &ModeOptions) -> usize {
+    o.block.unwrap_or(o.max_cluster.max(8))
+}
+
+fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
+    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b))
+}
+
+/// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
+fn solve_is_sound<T: faer::traits::ComplexField>(
+    solve: impl Fn(&mut Mat<T>),
+    apply: impl Fn(&Mat<T>) -> Mat<T>,
+    rhs: Mat<T>,
+    norm: impl Fn(&Mat<T>) -> f64,
+    a_norm: f64,
+) -> bool {
+    let mut x = rhs.clone();
+    solve(&mut x);
+    let nx = norm(&x);
+    if !nx.is_finite() {
+        return false;
+    }
+    let r = apply(&x) - &rhs;
+    let nb = norm(&rhs);
+    norm(&r) <= 1e-8 * nb && a_norm * nx <= 1e13 * nb
+}
+
+/// Damped modes of the block near the target (or in the window).
+pub fn solve_modes(
+    mat: &Matrices,
+    o: &ModeOptions,
+    mut log: impl FnMut(&str),
+) -> Result<ModeSolution> {
+    check_options(mat, o)?;
+    let use_dense = o.dense;
+    if use_dense {
+        if mat.n > 6000 {
+            return Err(Error::invalid(
+                "dense",
+                mat.n,
+                "the dense path is for blocks up to a few thousand DOF",
+            ));
+        }
+        return solve_dense(mat, o);
+    }
+    match o.proportional {
+        Some(c) if !o.general => solve_proportional(mat, o, c, &mut log),
+        _ => solve_qep(mat, o, &mut log),
+    }
+}
+
+fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
+    let t = Instant::now();
+    let roots = dense_roots(mat)?;
+    let it = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let ws: Vec<C64> = roots.iter().map(|r| r.0).collect();
+    let modes = select(&ws, o)
+        .into_iter()
+        .map(|(i, c)| FiniteMode {
+            omega: roots[i].0,
+            backward_error: mat.backward_error(roots[i].0, &roots[i].1),
+            vector: per_sphere(&roots[i].1),
+            cluster: c,
+        })
+        .collect();
+    Ok(ModeSolution {
+        modes,
+        path: ModePath::Dense,
+        shift: C64::new(o.target, 0.0),
+        timings: Timings {
+            factorization: 0.0,
+            iteration: it,
+            postprocess: t.elapsed().as_secs_f64(),
+        },
+        messages: vec![],
+        applications: 0,
+        block_applications: 0,
+        restarts: 0,
+        block: 0,
+        max_dim: 2 * mat.n,
+    })
+}
+
+/// How many leading Ritz values (sorted by decreasing |theta|) must converge, given their
+/// frequencies: the wanted set, extended over its boundary cluster, plus one guard.
+fn required_count(ws: &[C64], o: &ModeOptions) -> usize {
+    let w0 = C64::new(o.target, 0.0);
+    match o.window {
+        Some((a, b)) => {
+            let c = C64::new(0.5 * (a + b), 0.0);
+            let h = 0.5 * (b - a);
+            let im_max = ws
+                .iter()
+                .filter(|w| w.re >= a && w.re <= b)
+                .map(|w| w.im.abs())
+                .fold(0.0, f64::max);
+            let reach = h.hypot(im_max) * (1.0 + 1e-9);
+            let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
+            last.map_or(1, |l| l + 2)
+        }
+        None => {
+            let mut p = o.nev.min(ws.len().max(1));
+            while p < ws.len() && same_cluster(ws[p - 1], ws[p], w0, o) {
+                p += 1;
+            }
+            p + 1
+        }
+    }
+}
+
+fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Result<ModeSolution> {
+    let n = mat.n;
+    let mut messages = Vec::new();
+    let (nm, nd, nk) = mat.norms();
+    let t = Instant::now();
+    let scale = o.target.abs().max(0.1);
+    let mut w_shift = C64::new(o.target, 0.0);
+    if o.target == 0.0 {
+        // K is singular for every block with rigid-body or mechanism modes
+        w_shift = C64::new(0.0, -1e-3 * scale);
+        let m = format!(
+            "target 0: K is singular (rigid-body modes); shifted to what = {:+e}j (below the \
+             real axis, where Q is never singular)",
+            w_shift.im
+        );
+        log(&m);
+        messages.push(m);
+    }
+    let mut attempt = 0;
+    let lu = loop {
+        let s = lambda_from_omega(w_shift);
+        let q = mat.pencil(s);
+        let a_norm = s.norm_sqr() * nm + s.norm() * nd + nk;
+        let ok = match q.sp_lu() {
+            Ok(lu) => {
+                let rhs = Mat::<c64>::from_fn(n, 1, |i, _| {
+                    c64::new(
+                        ((i * 7 + 3) % 11) as f64 - 5.0,
+                        ((i * 5 + 1) % 7) as f64 - 3.0,
+                    )
+                });
+                let sound = solve_is_sound(
+                    |x: &mut Mat<c64>| lu.solve_in_place(x.as_mut()),
+                    |x: &Mat<c64>| {
+                        let xs: Vec<C64> = (0..n)
+                            .map(|i| C64::new(x[(i, 0)].re, x[(i, 0)].im))
+                            .collect();
+                        let y = mat.apply_pencil(s, &xs);
+                        Mat::from_fn(n, 1, |i, _| c64::new(y[i].re, y[i].im))
+                    },
+                    rhs,
+                    |m: &Mat<c64>| m.norm_l2(),
+                    a_norm,
+                );
+                if sound {
+                    Some(lu)
+                } else {
+                    None
+                }
+            }
+            Err(_) => None,
+        };
+        if let Some(lu) = ok {
+            break lu;
+        }
+        attempt += 1;
+        if attempt > 4 {
+            return Err(Error::Numerical(format!(
+                "Q(s) stays singular near the target {}",
+                o.target
+            )));
+        }
+        let new = w_shift - C64::new(0.0, 1e-3 * scale * 10f64.powi(attempt - 1));
+        let m = format!(
+            "Q(s) is singular at what = {:.6e}{:+.6e}j (the target is an eigenvalue); shifted to \
+             {:.6e}{:+.6e}j",
+            w_shift.re, w_shift.im, new.re, new.im
+        );
+        log(&m);
+        messages.push(m);
+        w_shift = new;
+    };
+    let s = lambda_from_omega(w_shift);
+    let sc = c64::new(s.re, s.im);
+    let factorization = t.elapsed().as_secs_f64();
+    log(&format!(
+        "factorised Q(s), n = {n}, in {factorization:.2} s"
+    ));
+    let t = Instant::now();
+    let b = default_block(o);
+    let want0 = o.nev.max(1);
+    let kopts = KrylovOptions {
+        block: b,
+        max_dim: default_max_dim(o, b, want0),
+        tol: o.tol,
+        max_restarts: o.max_restarts,
+        hermitian: false,
+        real_start: false,
+        ..Default::default()
+    };
+    let dm: Vec<f64> = mat.mass.clone();
+    let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let bb = x.ncols();
+        let u = x.subrows(0, n);
+        let v = x.subrows(n, n);
+        // rhs = M v + (D + s M) u
+        let du = apply_block(mat, &mat.d, u);
+        let mut rhs = Mat::<c64>::from_fn(n, bb, |i, j| {
+            v[(i, j)] * dm[i] + du[(i, j)] + sc * u[(i, j)] * dm[i]
+        });
+        lu.solve_in_place(rhs.as_mut());
+        let mut out = Mat::<c64>::zeros(2 * n, bb);
+        for j in 0..bb {
+            for i in 0..n {
+                let xi = -rhs[(i, j)];
+                out[(i, j)] = xi;
+                out[(i + n, j)] = u[(i, j)] + sc * xi;
+            }
+        }
+        Ok(out)
+    };
+    let to_omega = |th: c64| {
+        let lam = s + C64::new(1.0, 0.0) / C64::new(th.re, th.im);
+        omega_from_lambda(lam)
+    };
+    let required = |th: &[c64]| {
+        let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
+        required_count(&ws, o)
+    };
+    let mut last = Instant::now();
+    let out = block_krylov_schur(2 * n, op, required, &kopts, |p: &KrylovProgress| {
+        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+            log(&format!(
+                "restart {}: {}/{} converged, {} applications, subspace {}",
+                p.restart, p.converged, p.wanted, p.applications, p.subspace
+            ));
+            last = Instant::now();
+        }
+    })?;
+    let iteration = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    // modes: drop the guard by re-selecting
+    let ws: Vec<C64> = out.values.iter().map(|&t| to_omega(t)).collect();
+    let xs: Vec<Vec<C64>> = (0..ws.len())
+        .map(|j| {
+            (0..n)
+                .map(|i| {
+                    let v = out.vectors[(i, j)];
+                    C64::new(v.re, v.im)
+                })
+                .collect()
+        })
+        .collect();
+    let mut sel = select(&ws, o);
+    if o.window.is_none() {
+        // the guard was only there to prove the gap
+        sel.retain(|&(i, _)| i + 1 < ws.len() || ws.len() <= o.nev);
+    }
+    let modes: Vec<FiniteMode> = sel
+        .par_iter()
+        .map(|&(i, c)| FiniteMode {
+            omega: ws[i],
+            backward_error: mat.backward_error(ws[i], &xs[i]),
+            vector: per_sphere(&xs[i]),
+            cluster: c,
+        })
+        .collect();
+    cluster_warning(&modes, out.block, &mut messages, log);
+    Ok(ModeSolution {
+        modes,
+        path: ModePath::ShiftInvertQep,
+        shift: w_shift,
+        timings: Timings {
+            factorization,
+            iteration,
+            postprocess: t.elapsed().as_secs_f64(),
+        },
+        messages,
+        applications: out.applications,
+        block_applications: out.block_applications,
+        restarts: out.restarts,
+        block: out.block,
+        max_dim: out.max_dim,
+    })
+}
+
+fn cluster_warning(
+    modes: &[FiniteMode],
+    block: usize,
+    messages: &mut Vec<String>,
+    log: &mut dyn FnMut(&str),
+) {
+    let mut counts = std::collections::HashMap::new();
+    for m in modes {
+        *counts.entry(m.cluster).or_insert(0usize) += 1;
+    }
+    if let Some((_, &c)) = counts.iter().max_by_key(|(_, &c)| c) {
+        if c >= block {
+            let m = format!(
+                "a cluster of {c} modes reached the block size {block}: it may have more \
+                 members; rerun with a larger --block"
+            );
+            log(&m);
+            messages.push(m);
+        }
+    }
+}
+
+/// The two roots w of lambda^2 + c mu lambda + mu = 0 (lambda = j w).
+fn proportional_roots(mu: f64, c: f64) -> [C64; 2] {
+    let b = C64::new(c * mu, 0.0);
+    let disc = (b * b - 4.0 * mu).sqrt();
+    // stable: avoid cancellation
+    let q = if b.re >= 0.0 {
+        -(b + disc) * 0.5
+    } else {
+        -(b - disc) * 0.5
+    };
+    let (l1, l2) = if q.norm() == 0.0 {
+        (C64::new(0.0, 0.0), C64::new(0.0, 0.0))
+    } else {
+        (q, C64::new(mu, 0.0) / q)
+    };
+    [omega_from_lambda(l1), omega_from_lambda(l2)]
+}
+
+fn solve_proportional(
+    mat: &Matrices,
+    o: &ModeOptions,
+    c: f64,
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    let n = mat.n;
+    let mut messages = Vec::new();
+    let t = Instant::now();
+    let w0 = o.target;
+    let centre = match o.window {
+        Some((a, b)) => 0.5 * (a + b),
+        None => w0,
+    };
+    // mu(w) = w^2 / (1 + j c w); sigma = Re mu(centre)
+    let mu_of = |w: C64| w * w / (C64::new(1.0, 0.0) + C64::new(0.0, c) * w);
+    let mut sigma = mu_of(C64::new(centre, 0.0)).re;
+    let (nm, _, nk) = mat.norms();
+    let mscale = (nk / nm).max(1e-300);
+    if sigma == 0.0 {
+        sigma = -1e-6 * mscale;
+        let m = format!(
+            "target 0: K is singular (rigid-body modes); shifted sigma = w^2 to {sigma:e} (K - \
+             sigma M is then positive definite)"
+        );
+        log(&m);
+        messages.push(m);
+    }
+    let mut attempt = 0;
+    let lu = loop {
+        let a = mat.shifted_stiffness(sigma);
+        let a_norm = nk + sigma.abs() * nm;
+        let ok = a.sp_lu().ok().filter(|lu| {
+            let rhs = Mat::<f64>::from_fn(n, 1, |i, _| ((i * 7 + 3) % 11) as f64 - 5.0);
+            solve_is_sound(
+                |x: &mut Mat<f64>| lu.solve_in_place(x.as_mut()),
+                |x: &Mat<f64>| {
+                    let xs: Vec<C64> = (0..n).map(|i| C64::new(x[(i, 0)], 0.0)).collect();
+                    let mut y = vec![C64::new(0.0, 0.0); n];
+                    mat.apply_sym(&mat.k, &xs, &mut y);
+                    Mat::from_fn(n, 1, |i, _| y[i].re - sigma * mat.mass[i] * x[(i, 0)])
+                },
+                rhs,
+                |m: &Mat<f64>| m.norm_l2(),
+                a_norm,
+            )
+        });
+        if let Some(lu) = ok {
+            break lu;
+        }
+        attempt += 1;
+        if attempt > 4 {
+            return Err(Error::Numerical("K - sigma M stays singular".into()));
+        }
+        let new = sigma - 1e-6 * mscale * 10f64.powi(attempt) * (1.0 + sigma.abs());
+        let m = format!(
+            "K - sigma M is singular at sigma = {sigma:e} (the target is an eigenvalue); \
+             shifted to {new:e}"
+        );
+        log(&m);
+        messages.push(m);
+        sigma = new;
+    };
+    let factorization = t.elapsed().as_secs_f64();
+    log(&format!(
+        "factorised K - sigma M (real), n = {n}, in {factorization:.2} s"
+    ));
+    let t = Instant::now();
+    let b = default_block(o);
+    let want0 = o.nev.max(1);
+    let kopts = KrylovOptions {
+        block: b,
+        max_dim: default_max_dim(o, b, want0),
+        tol: o.tol,
+        max_restarts: o.max_restarts,
+        hermitian: true,
+        real_start: true,
+        ..Default::default()
+    };
+    let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
+    let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let bb = x.ncols();
+        let complex = (0..bb).any(|j| x.col(j).iter().any(|v| v.im != 0.0));
+        let w = if complex { 2 * bb } else { bb };
+        let mut r = Mat::<f64>::from_fn(n, w, |i, j| {
+            if j < bb {
+                x[(i, j)].re * sqm[i]
+            } else {
+                x[(i, j - bb)].im * sqm[i]
+            }
+        });
+        lu.solve_in_place(r.as_mut());
+        Ok(Mat::from_fn(n, bb, |i, j| {
+            let im = if complex { r[(i, j + bb)] } else { 0.0 };
+            c64::new(r[(i, j)] * sqm[i], im * sqm[i])
+        }))
+    };
+    let mu_from = |th: c64| sigma + 1.0 / th.re;
+    let required = |th: &[c64]| {
+        // roots of the leading mus; the set needed is every mu whose roots can be nearer
+        // than the wanted ones: |mu - sigma| <= max over the circle |w - w0| = d* of
+        // |mu(w) - sigma| (maximum modulus)
+        let mus: Vec<f64> = th.iter().map(|&t| mu_from(t)).collect();
+        let roots: Vec<C64> = mus.iter().flat_map(|&m| proportional_roots(m, c)).collect();
+        let centre_c = C64::new(centre, 0.0);
+        let dstar = match o.window {
+            Some((a, bw)) => {
+                let im_max = roots
+                    .iter()
+                    .filter(|w| w.re >= a && w.re <= bw)
+                    .map(|w| w.im.abs())
+                    .fold(0.0, f64::max);
+                (0.5 * (bw - a)).hypot(im_max)
+            }
+            None => {
+                let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();
+                d.sort_by(f64::total_cmp);
+                let mut p = o.nev.min(d.len().max(1));
+                while p < d.len() && (d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] {
+                    p += 1;
+                }
+                d.get(p - 1).copied().unwrap_or(0.0)
+            }
+        };
+        let mut reach = 0.0f64;
+        for i in 0..64 {
+            let ph = std::f64::consts::TAU * i as f64 / 64.0;
+            let w = centre_c + C64::from_polar(dstar * 1.02 + 1e-12, ph);
+            let mu = mu_of(w);
+            let v = (mu - sigma).norm();
+            reach = reach.max(if v.is_finite() { v } else { f64::INFINITY });
+        }
+        let cnt = mus
+            .iter()
+            .take_while(|&&m| (m - sigma).abs() <= reach)
+            .count();
+        let needed_nev = o.nev.div_ceil(2).max(1);
+        (cnt + 1)
+            .max(needed_nev + 1)
+            .min(th.len().max(1))
+            .max(if cnt == th.len() { th.len() + 1 } else { 0 })
+    };
+    let mut last = Instant::now();
+    let out = block_krylov_schur(n, op, required, &kopts, |p: &KrylovProgress| {
+        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+            log(&format!(
+                "restart {}: {}/{} converged, {} applications, subspace {}",
+                p.restart, p.converged, p.wanted, p.applications, p.subspace
+            ));
+            last = Instant::now();
+        }
+    })?;
+    let iteration = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut ws = Vec::new();
+    let mut owner = Vec::new();
+    for (j, &th) in out.values.iter().enumerate() {
+        for w in proportional_roots(mu_from(th), c) {
+            ws.push(w);
+            owner.push(j);
+        }
+    }
+    let xs: Vec<Vec<C64>> = (0..out.values.len())
+        .map(|j| {
+            (0..n)
+                .map(|i| C64::new(out.vectors[(i, j)].re / sqm[i], 0.0))
+                .collect()
+        })
+        .collect();
+    let sel = select(&ws, o);
+    let modes: Vec<FiniteMode> = sel
+        .par_iter()
+        .map(|&(i, cl)| {
+            let x = &xs[owner[i]];
+            FiniteMode {
+                omega: ws[i],
+                backward_error: mat.backward_error(ws[i], x),
+                vector: per_sphere(x),
+                cluster: cl,
+            }
+        })
+        .collect();
+    cluster_warning(&modes, out.block, &mut messages, log);
+    Ok(ModeSolution {
+        modes,
+        path: ModePath::ProportionalLanczos,
+        shift: C64::new(sigma.abs().sqrt() * sigma.signum(), 0.0),
+        timings: Timings {
+            factorization,
+            iteration,
+            postprocess: t.elapsed().as_secs_f64(),
+        },
+        messages,
+        applications: out.applications,
+        block_applications: out.block_applications,
+        restarts: out.restarts,
+        block: out.block,
+        max_dim: out.max_dim,
+    })
+}

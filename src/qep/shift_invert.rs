@@ -1,0 +1,363 @@
+//! Shift-invert block Krylov-Schur for a few eigenvalues of a linear operator of largest
+//! modulus, with restarts: the engine behind the finite-block mode solvers.
+//!
+//! The operator is applied to whole blocks of vectors (one sparse LU solve with many right-
+//! hand sides amortises the factor's memory traffic), so a block of size b captures degenerate
+//! clusters of up to b members in one Krylov space. The basis V (orthonormal, block classical
+//! Gram-Schmidt with reorthogonalisation) and the projected matrix H satisfy
+//! Op V_k = V_k H_k + V_r H_r, with V_r the next (residual) block. Ritz pairs (theta, V_k y)
+//! come from the dense eigen-decomposition of H_k; ||H_r y|| is the exact residual norm of
+//! the Ritz pair, and theta is accepted when ||H_r y|| <= tol |theta|. A restart keeps the
+//! orthonormalised wanted Ritz vectors V_k Z and the residual block (Krylov-Schur: span(Z) is
+//! H_k-invariant, so the relation survives with H <- Z^H H_k Z, H_r <- H_r Z).
+//!
+//! For a Hermitian operator (the proportional-damping path) the Rayleigh-Ritz step uses the
+//! Hermitian eigensolver on (H_k + H_k^H)/2: thick-restart block Lanczos with full
+//! reorthogonalisation.
+
+use crate::error::{Error, Result};
+use faer::{c64, Mat, MatRef, Side};
+
+/// Knobs of the iteration.
+#[derive(Debug, Clone)]
+pub struct KrylovOptions {
+    /// Block size b (vectors per operator application).
+    pub block: usize,
+    /// Largest subspace dimension (grown automatically when the wanted set needs more).
+    pub max_dim: usize,
+    /// Relative Ritz residual tolerance: ||Op x - theta x|| <= tol |theta| ||x||.
+    pub tol: f64,
+    /// Restarts before giving up.
+    pub max_restarts: usize,
+    /// The operator is Hermitian (use the Hermitian Rayleigh-Ritz).
+    pub hermitian: bool,
+    /// Start from real random vectors (keeps a real operator's iteration real).
+    pub real_start: bool,
+    /// Seed of the random start block.
+    pub seed: u64,
+}
+
+impl Default for KrylovOptions {
+    fn default() -> Self {
+        Self {
+            block: 16,
+            max_dim: 96,
+            tol: 1e-10,
+            max_restarts: 200,
+            hermitian: false,
+            real_start: false,
+            seed: 0x5eed_1234_abcd_0001,
+        }
+    }
+}
+
+/// State reported after each Rayleigh-Ritz step.
+#[derive(Debug, Clone, Copy)]
+pub struct KrylovProgress {
+    pub restart: usize,
+    /// Leading Ritz values converged.
+    pub converged: usize,
+    /// Leading Ritz values wanted.
+    pub wanted: usize,
+    /// Operator applications (columns).
+    pub applications: usize,
+    pub subspace: usize,
+}
+
+/// Converged Ritz pairs, leading first (largest |theta|).
+#[derive(Debug, Clone)]
+pub struct KrylovOutcome {
+    pub values: Vec<c64>,
+    /// dim x values.len(), unit columns.
+    pub vectors: Mat<c64>,
+    /// Relative Ritz residuals ||Op x - theta x|| / |theta|.
+    pub residuals: Vec<f64>,
+    /// Operator applications, counted in columns and in blocks.
+    pub applications: usize,
+    pub block_applications: usize,
+    pub restarts: usize,
+    pub block: usize,
+    pub max_dim: usize,
+}
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        // xorshift64*
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        (v >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
+fn random_block(dim: usize, cols: usize, rng: &mut Rng, real: bool) -> Mat<c64> {
+    Mat::from_fn(dim, cols, |_, _| {
+        let re = rng.next();
+        let im = if real { 0.0 } else { rng.next() };
+        c64::new(re, im)
+    })
+}
+
+fn col_norm(a: MatRef<'_, c64>, j: usize) -> f64 {
+    a.col(j)
+        .iter()
+        .map(|v| v.re * v.re + v.im * v.im)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Orthogonalises `w` against `v` (two passes) and returns the coefficients.
+fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
+    let mut coef = Mat::<c64>::zeros(v.ncols(), w.ncols());
+    if v.ncols() == 0 {
+        return coef;
+    }
+    for _ in 0..2 {
+        let c = v.adjoint() * w.as_ref();
+        *w -= v * &c;
+        coef += &c;
+    }
+    coef
+}
+
+/// Orthonormalises the block `w` (already orthogonal to `v`): w = Q R. Columns that are
+/// numerically dependent (|R_jj| <= 1e-10 of the column's size before projection, `scale`)
+/// are replaced by random directions orthogonal to everything, with zero coefficients.
+fn orthonormalize(
+    v: MatRef<'_, c64>,
+    w: Mat<c64>,
+    scale: &[f64],
+    rng: &mut Rng,
+    real: bool,
+) -> (Mat<c64>, Mat<c64>) {
+    let bb = w.ncols();
+    let qr = w.qr();
+    let r = qr.thin_R().to_owned();
+    let dependent = (0..bb).any(|j| r[(j, j)].norm() <= 1e-10 * scale[j].max(f64::MIN_POSITIVE));
+    if !dependent {
+        return (qr.compute_thin_Q(), r);
+    }
+    // column-by-column modified Gram-Schmidt with replacement
+    let dim = w.nrows();
+    let mut w = w;
+    let mut q = Mat::<c64>::zeros(dim, bb);
+    let mut r = Mat::<c64>::zeros(bb, bb);
+    for j in 0..bb {
+        let mut col = w.as_mut().subcols_mut(j, 1).to_owned();
+        for _ in 0..2 {
+            if j > 0 {
+                let qj = q.as_ref().subcols(0, j);
+                let c = qj.adjoint() * &col;
+                col -= qj * &c;
+                for i in 0..j {
+                    r[(i, j)] += c[(i, 0)];
+                }
+            }
+        }
+        let nrm = col_norm(col.as_ref(), 0);
+        if nrm <= 1e-10 * scale[j].max(f64::MIN_POSITIVE) {
+            // replace by a random direction orthogonal to v and q[:, ..j]
+            let mut z = random_block(dim, 1, rng, real);
+            for _ in 0..2 {
+                if v.ncols() > 0 {
+                    let c = v.adjoint() * &z;
+                    z -= v * &c;
+                }
+                if j > 0 {
+                    let qj = q.as_ref().subcols(0, j);
+                    let c = qj.adjoint() * &z;
+                    z -= qj * &c;
+                }
+            }
+            let nz = col_norm(z.as_ref(), 0);
+            for i in 0..dim {
+                q[(i, j)] = z[(i, 0)] / nz;
+            }
+            r[(j, j)] = c64::new(0.0, 0.0);
+        } else {
+            for i in 0..dim {
+                q[(i, j)] = col[(i, 0)] / nrm;
+            }
+            r[(j, j)] = c64::new(nrm, 0.0);
+        }
+    }
+    (q, r)
+}
+
+/// Finds the leading eigenpairs (largest |theta|) of `op` on C^dim.
+///
+/// `required(thetas)` receives the current Ritz values sorted by decreasing |theta| and
+/// returns how many leading ones must converge (the caller extends its count to whole
+/// clusters and a guard). It is called after every Rayleigh-Ritz step.
+pub fn block_krylov_schur(
+    dim: usize,
+    mut op: impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
+    mut required: impl FnMut(&[c64]) -> usize,
+    opts: &KrylovOptions,
+    mut progress: impl FnMut(&KrylovProgress),
+) -> Result<KrylovOutcome> {
+    if dim == 0 {
+        return Err(Error::invalid("dim", 0, "empty problem"));
+    }
+    let b = opts.block.clamp(1, dim);
+    let mut cap = opts.max_dim.max(3 * b).min(dim);
+    let mut rng = Rng(opts.seed | 1);
+    let mut v = Mat::<c64>::zeros(dim, cap);
+    let mut h = Mat::<c64>::zeros(cap, cap);
+    let start = random_block(dim, b, &mut rng, opts.real_start);
+    let scale: Vec<f64> = (0..b).map(|j| col_norm(start.as_ref(), j)).collect();
+    let (q0, _) = orthonormalize(
+        v.as_ref().subcols(0, 0),
+        start,
+        &scale,
+        &mut rng,
+        opts.real_start,
+    );
+    v.as_mut().subcols_mut(0, b).copy_from(&q0);
+    let mut k = 0usize; // columns with Op applied
+    let mut nv = b; // columns in V
+    let mut applications = 0usize;
+    let mut block_applications = 0usize;
+    let mut restart = 0usize;
+    loop {
+        // expand
+        while k < nv && (nv + (nv - k) <= cap || nv == dim) {
+            let bb = nv - k;
+            let x = v.as_ref().subcols(k, bb);
+            let mut w = op(x)?;
+            applications += bb;
+            block_applications += 1;
+            let scale: Vec<f64> = (0..bb).map(|j| col_norm(w.as_ref(), j)).collect();
+            let vv = v.as_ref().subcols(0, nv);
+            let c = project_out(vv, &mut w);
+            h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
+            if nv == dim {
+                k = nv;
+                break;
+            }
+            let add = bb.min(dim - nv);
+            let w = if add < bb {
+                w.as_ref().subcols(0, add).to_owned()
+            } else {
+                w
+            };
+            let (q, r) = orthonormalize(vv, w, &scale[..add], &mut rng, opts.real_start);
+            v.as_mut().subcols_mut(nv, add).copy_from(&q);
+            // R is add x add; coefficients of the (bb - add) dropped columns are lost only when
+            // the space is exhausted (then the next step ends the iteration exactly)
+            h.as_mut().submatrix_mut(nv, k, add, add).copy_from(&r);
+            k = nv;
+            nv += add;
+        }
+        // Rayleigh-Ritz on H_k
+        let hk = h.as_ref().submatrix(0, 0, k, k).to_owned();
+        let hr = h.as_ref().submatrix(k, 0, nv - k, k).to_owned();
+        let (vals, y): (Vec<c64>, Mat<c64>) = if opts.hermitian {
+            let sym = Mat::<c64>::from_fn(k, k, |i, j| (hk[(i, j)] + hk[(j, i)].conj()) * 0.5);
+            let e = sym
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|e| Error::Numerical(format!("Rayleigh-Ritz eigensolver: {e:?}")))?;
+            let vals = (0..k).map(|i| c64::new(e.S()[i].re, 0.0)).collect();
+            (vals, e.U().to_owned())
+        } else {
+            let e = hk
+                .eigen()
+                .map_err(|e| Error::Numerical(format!("Rayleigh-Ritz eigensolver: {e:?}")))?;
+            let vals = (0..k).map(|i| e.S()[i]).collect();
+            (vals, e.U().to_owned())
+        };
+        let mut order: Vec<usize> = (0..k).collect();
+        order.sort_by(|&a, &b| vals[b].norm().total_cmp(&vals[a].norm()));
+        let sorted: Vec<c64> = order.iter().map(|&i| vals[i]).collect();
+        let mut res = vec![0.0; k];
+        for (pos, &i) in order.iter().enumerate() {
+            let yi = y.as_ref().subcols(i, 1);
+            let ny = col_norm(yi, 0);
+            let r = if nv > k {
+                col_norm((&hr * yi).as_ref(), 0)
+            } else {
+                0.0
+            };
+            res[pos] = r / (ny * vals[i].norm().max(f64::MIN_POSITIVE));
+        }
+        let want = required(&sorted).max(1);
+        let converged = res.iter().take_while(|&&r| r <= opts.tol).count();
+        progress(&KrylovProgress {
+            restart,
+            converged,
+            wanted: want,
+            applications,
+            subspace: k,
+        });
+        let done = (converged >= want && want <= k) || nv == k;
+        if done {
+            let take = want.min(k);
+            let vk = v.as_ref().subcols(0, k);
+            let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
+            let mut x = vk * &ysel;
+            for j in 0..take {
+                let n = col_norm(x.as_ref(), j);
+                for i in 0..dim {
+                    x[(i, j)] /= n;
+                }
+            }
+            return Ok(KrylovOutcome {
+                values: sorted[..take].to_vec(),
+                vectors: x,
+                residuals: res[..take].to_vec(),
+                applications,
+                block_applications,
+                restarts: restart,
+                block: b,
+                max_dim: cap,
+            });
+        }
+        if restart >= opts.max_restarts {
+            return Err(Error::Numerical(format!(
+                "shift-invert iteration did not converge in {} restarts ({} of {} wanted Ritz \
+                 values converged, tolerance {:e}); raise --max-restarts, --max-dim or --tol",
+                restart, converged, want, opts.tol
+            )));
+        }
+        restart += 1;
+        let bb = nv - k;
+        // grow the subspace when the wanted set does not fit
+        if want + 2 * b > cap && cap < dim {
+            let new_cap = (want + 3 * b).min(dim);
+            let mut v2 = Mat::<c64>::zeros(dim, new_cap);
+            v2.as_mut()
+                .subcols_mut(0, nv)
+                .copy_from(v.as_ref().subcols(0, nv));
+            let mut h2 = Mat::<c64>::zeros(new_cap, new_cap);
+            h2.as_mut()
+                .submatrix_mut(0, 0, nv, k)
+                .copy_from(h.as_ref().submatrix(0, 0, nv, k));
+            v = v2;
+            h = h2;
+            cap = new_cap;
+        }
+        let keep = (want + b / 2)
+            .max((cap - bb) / 2)
+            .min(cap.saturating_sub(2 * b).max(want))
+            .min(k);
+        // orthonormal basis Z of the kept Ritz vectors
+        let ysel = Mat::<c64>::from_fn(k, keep, |r, c| y[(r, order[c])]);
+        let z = ysel.qr().compute_thin_Q();
+        let vk = v.as_ref().subcols(0, k);
+        let newv = vk * &z;
+        let resid = v.as_ref().subcols(k, bb).to_owned();
+        let hnew = z.adjoint() * &hk * &z;
+        let hrnew = &hr * &z;
+        v.as_mut().subcols_mut(0, keep).copy_from(&newv);
+        v.as_mut().subcols_mut(keep, bb).copy_from(&resid);
+        h.fill(c64::new(0.0, 0.0));
+        h.as_mut().submatrix_mut(0, 0, keep, keep).copy_from(&hnew);
+        h.as_mut()
+            .submatrix_mut(keep, 0, bb, keep)
+            .copy_from(&hrnew);
+        k = keep;
+        nv = keep + bb;
+    }
+}
