@@ -227,7 +227,12 @@ impl Matrices {
         let nr = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         let nx = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         let a = lambda.norm();
-        nr / ((a * a * nm + a * nd + nk) * nx)
+        let den = (a * a * nm + a * nd + nk) * nx;
+        if nr == 0.0 {
+            0.0
+        } else {
+            nr / den
+        }
     }
 
     /// Dense copies (K, D) row-major, for small blocks (tests, dense path).

@@ -190,10 +190,9 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
     let mut reps: Vec<C64> = Vec::new();
     for i in keep {
         let w = roots[i];
-        let scale = w.norm().max(1e-3);
-        let c = reps
-            .iter()
-            .position(|r| (r - w).norm() <= o.cluster_tol.max(1e-9) * 10.0 * scale);
+        let c = reps.iter().position(|r| {
+            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+        });
         let c = c.unwrap_or_else(|| {
             reps.push(w);
             reps.len() - 1
@@ -203,10 +202,17 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
     out
 }
 
+/// Two roots are one cluster when they coincide to the cluster tolerance (relative), or to
+/// 1e-7 absolute (free modes at w = 0 are defective in the linearisation, so their computed
+/// roots scatter by ~sqrt(eps)), or when they tie in distance from the target.
 fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
     let (da, db) = ((a - w0).norm(), (b - w0).norm());
-    (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
+    (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm()) + ZERO_ROOT_TOL
+        || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
+
+/// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
+pub const ZERO_ROOT_TOL: f64 = 1e-7;
 
 fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
     let nrm = x
@@ -511,11 +517,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                 .collect()
         })
         .collect();
-    let mut sel = select(&ws, o);
-    if o.window.is_none() {
-        // the guard was only there to prove the gap
-        sel.retain(|&(i, _)| i + 1 < ws.len() || ws.len() <= o.nev);
-    }
+    // the guard Ritz value only proves the gap; select() keeps it only if it ties
+    let sel = select(&ws, o);
     let modes: Vec<FiniteMode> = sel
         .par_iter()
         .map(|&(i, c)| FiniteMode {
@@ -525,7 +528,9 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             cluster: c,
         })
         .collect();
-    cluster_warning(&modes, out.block, &mut messages, log);
+    if out.max_dim < 2 * n {
+        cluster_warning(&modes, out.block, &mut messages, log);
+    }
     Ok(ModeSolution {
         modes,
         path: ModePath::ShiftInvertQep,
@@ -602,7 +607,7 @@ fn solve_proportional(
     let mu_of = |w: C64| w * w / (C64::new(1.0, 0.0) + C64::new(0.0, c) * w);
     let mut sigma = mu_of(C64::new(centre, 0.0)).re;
     let (nm, _, nk) = mat.norms();
-    let mscale = (nk / nm).max(1e-300);
+    let mscale = if nk > 0.0 { nk / nm } else { 1.0 };
     if sigma == 0.0 {
         sigma = -1e-6 * mscale;
         let m = format!(
@@ -681,7 +686,15 @@ fn solve_proportional(
             c64::new(r[(i, j)] * sqm[i], im * sqm[i])
         }))
     };
-    let mu_from = |th: c64| sigma + 1.0 / th.re;
+    let mu_from = |th: c64| {
+        let mu = sigma + 1.0 / th.re;
+        // mu = 0 (free modes) computed as a difference of two nearly equal numbers
+        if mu.abs() <= 64.0 * f64::EPSILON * (sigma.abs() + (1.0 / th.re).abs()) {
+            0.0
+        } else {
+            mu
+        }
+    };
     let required = |th: &[c64]| {
         // roots of the leading mus; the set needed is every mu whose roots can be nearer
         // than the wanted ones: |mu - sigma| <= max over the circle |w - w0| = d* of
@@ -702,7 +715,8 @@ fn solve_proportional(
                 let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();
                 d.sort_by(f64::total_cmp);
                 let mut p = o.nev.min(d.len().max(1));
-                while p < d.len() && (d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] {
+                while p < d.len() && (d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] + ZERO_ROOT_TOL
+                {
                     p += 1;
                 }
                 d.get(p - 1).copied().unwrap_or(0.0)
@@ -766,7 +780,9 @@ fn solve_proportional(
             }
         })
         .collect();
-    cluster_warning(&modes, out.block, &mut messages, log);
+    if out.max_dim < n {
+        cluster_warning(&modes, out.block, &mut messages, log);
+    }
     Ok(ModeSolution {
         modes,
         path: ModePath::ProportionalLanczos,
