@@ -121,7 +121,8 @@ impl Block {
         // neighbour offsets for the pair normals: 2 n / (a/2)
         let pairs: Vec<([f64; 3], [i64; 3])> = lattice
             .pair_normals()
-            .into_iter()
+            .iter()
+            .copied()
             .map(|n| {
                 let off = [
                     (2.0 * n[0] / half).round() as i64,
