@@ -27,6 +27,9 @@ enum Command {
     Bloch(cli::bloch::Args),
     /// Damped modes of a finite block of spheres near a target frequency.
     Modes(cli::modes::Args),
+    /// The main job: run a scene file (model, block, studies) and write every table, plot and
+    /// VTK file it asks for under output/<scene name>/, with summary.json and report.txt.
+    Run(cli::run::Args),
 }
 
 fn main() {
@@ -34,6 +37,7 @@ fn main() {
     let result = match cli.command {
         Command::Bloch(a) => cli::bloch::run(a),
         Command::Modes(a) => cli::modes::run(a),
+        Command::Run(a) => cli::run::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
