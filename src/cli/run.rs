@@ -483,6 +483,15 @@ fn bloch_figure(
     s: Option<&Scales>,
 ) -> Figure {
     let mut fig = bloch_plot::figure(sweep, solver, ticks);
+    let law = solver.model.law;
+    fig.title = format!(
+        "{}: zeta = {}, rK = {}, rD = {}, Q = {}",
+        solver.model.lattice.kind().to_string().to_uppercase(),
+        short(law.zeta()),
+        short(law.rk()),
+        short(law.rd()),
+        short(solver.model.q)
+    );
     if let Some(s) = s {
         // khat -> k [1/m]: k = pi khat / (2 R); what -> f [Hz], Im w [1/s]
         let sx = PI / (2.0 * s.length);
@@ -551,7 +560,7 @@ fn modes_figure(
         None => ("Re what = Re w sqrt(m/kn)", "Im what = Im w sqrt(m/kn)"),
     };
     let ax = Axes {
-        title: "finite-block modes in the complex plane".into(),
+        title: "finite-block modes (complex frequencies)".into(),
         xlabel: xl.into(),
         ylabel: yl.into(),
         series,
@@ -871,12 +880,16 @@ pub fn run(a: Args) -> Result<()> {
         ));
         if scene.plots.as_ref().is_some_and(|p| p.modes) {
             let title = format!(
-                "{} block {}x{}x{} ({}), modes near the target",
+                "{} block {}x{}x{}, {}",
                 scene.model.lattice.kind().to_string().to_uppercase(),
                 cells[0],
                 cells[1],
                 cells[2],
-                bs.boundary.map(|b| b.to_string()).join(",")
+                if bs.fully_periodic() {
+                    "periodic".to_string()
+                } else {
+                    bs.boundary.map(|b| b.to_string()).join(",")
+                }
             );
             let fig = modes_figure(
                 &sol,
@@ -1084,7 +1097,7 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
     ));
     if let Some(p) = &scene.physical {
         r.push_str(&format!(
-            "  R = {:e} m, m = {:e} kg, kn = {:.4e} N/m, kt = {:.4e} N/m, sqrt(kn/m) = {:.4e} rad/s\n",
+            "  R = {:.4e} m, m = {:.4e} kg, kn = {:.4e} N/m, kt = {:.4e} N/m, sqrt(kn/m) = {:.4e} rad/s\n",
             p.radius,
             p.mass,
             p.kn,
@@ -1199,7 +1212,18 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
 }
 
 fn fmt_g(v: Option<f64>) -> String {
-    v.map(|x| format!("{x}")).unwrap_or_else(|| "n/a".into())
+    v.map(short).unwrap_or_else(|| "n/a".into())
+}
+
+/// A number in at most 4 significant digits, without trailing zeros.
+fn short(x: f64) -> String {
+    let s = format!("{x:.4}");
+    let t = s.trim_end_matches('0').trim_end_matches('.');
+    if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e5) {
+        format!("{x:.3e}")
+    } else {
+        t.to_string()
+    }
 }
 
 fn describe(f: &str) -> &'static str {

@@ -554,7 +554,7 @@ impl Ctx<'_> {
 
 fn show_table(t: &str) -> String {
     if t.is_empty() {
-        "the top level".into()
+        "the top-level table".into()
     } else {
         format!("[{t}]")
     }
@@ -575,7 +575,29 @@ fn toml_error(file: &str, src: &str, e: toml::de::Error) -> SceneError {
     let msg = e.message().trim().to_string();
     let pos = e.span().map(|s| s.start);
     let line = pos.map(|p| line_of(src, p));
-    let table = pos.map(|p| table_at(src, p)).unwrap_or_default();
+    let mut table = pos.map(|p| table_at(src, p)).unwrap_or_default();
+    if let Some(p) = pos {
+        let start = src[..p].rfind('\n').map_or(0, |i| i + 1);
+        let end = src[p..].find('\n').map_or(src.len(), |i| p + i);
+        let line = &src[start..end];
+        if header(line).is_some() {
+            // the error is about the table itself: it lives in its parent
+            table = table
+                .rsplit_once('.')
+                .map(|x| x.0.to_string())
+                .unwrap_or_default();
+        } else if let Some(k) = line_key(line) {
+            // inside an inline table `key = { ... }` on this line
+            let after = line.split_once('=').map(|x| x.1.trim_start()).unwrap_or("");
+            if after.starts_with('{') && p > start + line.find('{').unwrap_or(0) {
+                table = if table.is_empty() {
+                    k
+                } else {
+                    format!("{table}.{k}")
+                };
+            }
+        }
+    }
     let in_table = show_table(&table);
     if let Some(rest) = msg.strip_prefix("unknown field `") {
         let key = rest.split('`').next().unwrap_or("").to_string();
