@@ -27,8 +27,10 @@ enum Command {
     Bloch(cli::bloch::Args),
     /// Damped modes of a finite block of spheres near a target frequency.
     Modes(cli::modes::Args),
-    /// The main job: run a scene file (model, block, studies) and write every table, plot and
-    /// VTK file it asks for under output/<scene name>/, with summary.json and report.txt.
+    /// The main job: run a scene file, writing every table, plot and VTK file it asks for.
+    ///
+    /// A scene (TOML) describes the model, an optional finite block and the studies; the
+    /// results go to output/<scene name>/ with summary.json and report.txt (docs/scenes.md).
     Run(cli::run::Args),
 }
 

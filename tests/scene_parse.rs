@@ -479,3 +479,16 @@ fn missing_requirements_are_named() {
         Some(7),
     );
 }
+
+#[test]
+fn every_toml_example_in_the_docs_parses() {
+    let doc = std::fs::read_to_string("docs/scenes.md").unwrap();
+    let mut n = 0;
+    for (i, block) in doc.split("```toml\n").skip(1).enumerate() {
+        let src = block.split("```").next().unwrap();
+        Scene::parse(src, &format!("docs/scenes.md example {}", i + 1), "doc")
+            .unwrap_or_else(|e| panic!("{e}\n{src}"));
+        n += 1;
+    }
+    assert!(n >= 3, "{n} examples");
+}

@@ -30,7 +30,7 @@ use std::time::Instant;
 /// Arguments of `grainwave run`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "A scene file (TOML) describes the model ([model], [model.particle], [model.contact]), an\noptional finite [block] and the studies to run, each optional: [bloch], [modes], [validate],\n[vtk], [plots]. Only the studies present are computed. Every key: docs/scenes.md.\n\nOutput: <OUTPUT>/<scene name>/ with bloch.csv/.json/.svg, modes.csv/.json/.svg,\nvalidate.csv, vtk/, summary.json and report.txt (only those the scene asks for).\nPhysical scenes (a particle radius) give f_Hz, omega_rad_per_s, decay_rate_per_s, k_per_m;\nnon-dimensional ones Re_what, Im_what, khat.\n\nExamples:\n  grainwave run examples/scenes/default.toml\n  grainwave run examples/scenes/glass_beads.toml --output results\n  grainwave run my_scene.toml --check      # check the scene and print the plan, write nothing"
+    after_help = "A scene file (TOML) describes the model ([model], [model.particle], [model.contact]), an\noptional finite [block] and the studies to run, each optional: [bloch], [modes], [validate],\n[vtk], [plots]. Only the studies present are computed. Every key: docs/scenes.md.\n\nOutput: <DIR>/<scene name>/ (default output/<scene name>/): bloch.csv/.json/.svg,\nmodes.csv/.json/.svg, validate.csv, vtk/, summary.json, report.txt (those the scene asks for).\nPhysical scenes (a particle radius) give f_Hz, omega_rad_per_s, decay_rate_per_s, k_per_m;\nnon-dimensional ones Re_what, Im_what, khat.\n\nExamples:\n  grainwave run examples/scenes/default.toml\n  grainwave run examples/scenes/glass_beads.toml --output results\n  grainwave run my_scene.toml --check      # check the scene and print the plan, write nothing"
 )]
 pub struct Args {
     /// The scene file (TOML).
@@ -182,7 +182,7 @@ fn plan(scene: &Scene) -> Result<Plan> {
                 bail!(
                     "[block] cells = {:?}: the finite block ({} spheres, {} DOF, ~{} contacts) \
                      needs about {} by the estimate (K/D: 2 x 24 B x nnz {} with nnz = 36 \
-                     (spheres + 2 contacts); LU: 24 B x 20 n^(4/3) = {:.3e} entries; Krylov basis: \
+                     (spheres + 2 contacts); LU: 24 B x 150 n^(4/3) = {:.3e} entries; Krylov basis: \
                      {} x 2n complex{}), more than the {} this machine has available \
                      (MemAvailable); refused before assembly. Use fewer cells.",
                     c,
