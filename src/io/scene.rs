@@ -1574,10 +1574,10 @@ mod tests {
             let want = 2.0 * (1.0 - nu) / (2.0 - nu);
             assert!((h.kt / h.kn - want).abs() < 1e-14, "nu {nu}");
         }
-        // kn = 2 E* a with a^3 = 3 F R* / (4 E*): kn^3 = 6 E*^2 F R
+        // kn = 2 E* a with a^3 = 3 F R* / (4 E*) = 3 F R / (8 E*): kn^3 = 3 E*^2 F R
         let h = hertz_mindlin(2e-3, 1e9, 0.25, 5.0);
         let es = 1e9 / (2.0 * (1.0 - 0.0625));
-        let want = (6.0 * es * es * 5.0 * 2e-3_f64).cbrt();
+        let want = (3.0 * es * es * 5.0 * 2e-3_f64).cbrt();
         assert!((h.kn - want).abs() < 1e-12 * want);
     }
 
