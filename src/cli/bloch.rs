@@ -46,6 +46,25 @@ pub struct Args {
     /// Draw Re what (linear) above Im what (log-log) against khat, as SVG.
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
+    /// Write the modes at the (single) wave vector as VTK files for ParaView into DIR:
+    /// mode_NNNN.vtp per mode over a small block of cells, with the Bloch phase, plus modes.pvd.
+    #[arg(long, value_name = "DIR")]
+    pub vtk: Option<PathBuf>,
+    /// Cubic cells of the block drawn by --vtk.
+    #[arg(
+        long,
+        value_name = "NX,NY,NZ",
+        default_value = "4,4,4",
+        requires = "vtk"
+    )]
+    pub vtk_cells: String,
+    /// With --vtk: also write a phase series of N frames per mode (travelling wave; use Warp By
+    /// Vector + Play in ParaView).
+    #[arg(long, value_name = "N", requires = "vtk")]
+    pub vtk_phase: Option<usize>,
+    /// With --vtk-phase: include the decay exp(-Im w t) over the period.
+    #[arg(long, requires = "vtk_phase")]
+    pub vtk_decay: bool,
     /// Always use the dense companion linearisation (refined), not the fast paths.
     #[arg(long)]
     pub dense: bool,
@@ -173,6 +192,9 @@ pub fn run(a: Args) -> Result<()> {
         Format::Csv => to_csv(&sweep, a.all_roots),
         Format::Json => to_json(&sweep, a.all_roots, &solver)?,
     };
+    if let Some(dir) = &a.vtk {
+        write_vtk(&a, &sweep, &solver, dir)?;
+    }
     if let Some(p) = &a.plot {
         let fig = crate::cli::bloch_plot::figure(&sweep, &solver, &req.ticks);
         grainwave::io::atomic::write_atomic(p, fig.to_svg().as_bytes())?;
@@ -303,4 +325,73 @@ pub fn to_json(sweep: &Sweep, all_roots: bool, solver: &BlochSolver) -> Result<S
         "points": points,
     });
     Ok(serde_json::to_string_pretty(&doc)? + "\n")
+}
+
+fn write_vtk(a: &Args, sweep: &Sweep, solver: &BlochSolver, dir: &std::path::Path) -> Result<()> {
+    use grainwave::io::vtk::{
+        bloch_mode_shape, write_modes, write_phase_series, ModeInfo, VtkOptions,
+    };
+    if sweep.points.len() != 1 {
+        bail!("--vtk writes the modes of one wave vector: give --k or a single --khat value, not a sweep of {}", sweep.points.len());
+    }
+    let c = parse_vec3("--vtk-cells", &a.vtk_cells)?;
+    let mut cells = [0usize; 3];
+    for i in 0..3 {
+        if c[i] < 1.0 || c[i].fract() != 0.0 || c[i] > 1000.0 {
+            bail!(
+                "--vtk-cells: each count must be a whole number from 1 to 1000, got {}",
+                a.vtk_cells
+            );
+        }
+        cells[i] = c[i] as usize;
+    }
+    if let Some(0) = a.vtk_phase {
+        bail!("--vtk-phase needs at least 1 frame");
+    }
+    let p = &sweep.points[0].point;
+    let roots: Vec<(grainwave::bloch::Branch, grainwave::bloch::Root)> = if a.all_roots {
+        p.modes
+            .iter()
+            .flat_map(|m| [(m.branch, m.root), (m.branch, m.partner)])
+            .collect()
+    } else {
+        p.modes.iter().map(|m| (m.branch, m.root)).collect()
+    };
+    let mut shapes = Vec::new();
+    for (i, (b, r)) in roots.iter().enumerate() {
+        let info = ModeInfo {
+            omega: r.omega,
+            backward_error: r.backward_error,
+            k: Some(p.k),
+            weight: Some(1.0),
+            branch: Some(b.name().to_string()),
+            index: i,
+        };
+        shapes.push(bloch_mode_shape(
+            &solver.model.lattice,
+            p.k,
+            r.vector,
+            cells,
+            info,
+        )?);
+    }
+    let opts = VtkOptions::default();
+    let files = write_modes(dir, &shapes, &opts)?;
+    let mut written = files.pieces.len() + 1;
+    if let Some(frames) = a.vtk_phase {
+        for s in &shapes {
+            written += write_phase_series(dir, s, frames, a.vtk_decay, &opts)?
+                .pieces
+                .len()
+                + 1;
+        }
+    }
+    if a.verbose {
+        eprintln!(
+            "VTK: {written} file(s) in {} (open {} in ParaView)",
+            dir.display(),
+            files.collection.display()
+        );
+    }
+    Ok(())
 }
