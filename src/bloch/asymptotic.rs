@@ -87,7 +87,7 @@ fn blocks(lattice: &Lattice, e: [f64; 3], a: f64, b: f64) -> (M3, M3, M3) {
     let mut am = [[0.0; 3]; 3];
     let mut bm = [[0.0; 3]; 3];
     let mut c0 = [[0.0; 3]; 3];
-    for &n in lattice.pair_normals() {
+    for &n in lattice.pair_normal_slice() {
         let ne = n[0] * e[0] + n[1] * e[1] + n[2] * e[2];
         let nx = crate::bloch::matrices::cross_matrix(n);
         for i in 0..3 {

@@ -85,7 +85,7 @@ impl BlochQep {
         let law = model.law;
         let pairs: Vec<PairTerm> = model
             .lattice
-            .pair_normals()
+            .pair_normal_slice()
             .iter()
             .map(|&n| {
                 // phi/2 = R k . n  (phi = 2 R k . n, eq. 4-2)
@@ -195,7 +195,7 @@ pub fn hermitian_matrices(model: &Model, rk: [f64; 3]) -> (CMat6, CMat6) {
     let zero = C64::new(0.0, 0.0);
     let mut kbar = [[zero; 6]; 6];
     let mut dbar = [[zero; 6]; 6];
-    for &n in model.lattice.pair_normals() {
+    for &n in model.lattice.pair_normal_slice() {
         let half = dot3(rk, n);
         let (s, c) = half.sin_cos();
         let sin_phi = 2.0 * s * c;

@@ -241,7 +241,12 @@ impl Lattice {
 
     /// One representative of each +n/-n pair: the one whose first non-zero component is
     /// positive. The Bloch matrices are sums over these pairs (Hermitian by construction).
-    pub fn pair_normals(&self) -> &[[f64; 3]] {
+    pub fn pair_normals(&self) -> Vec<[f64; 3]> {
+        self.pairs.clone()
+    }
+
+    /// [`Lattice::pair_normals`] without the copy (the Bloch matrices' hot path).
+    pub fn pair_normal_slice(&self) -> &[[f64; 3]] {
         &self.pairs
     }
 
