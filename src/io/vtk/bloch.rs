@@ -80,7 +80,7 @@ pub fn lattice_contacts(lattice: &Lattice, positions: &[[f64; 3]]) -> Vec<Contac
     let normals = lattice.pair_normals();
     let mut out = Vec::with_capacity(positions.len() * normals.len());
     for (p, x) in positions.iter().enumerate() {
-        for n in normals {
+        for n in &normals {
             let y = [x[0] + 2.0 * n[0], x[1] + 2.0 * n[1], x[2] + 2.0 * n[2]];
             if let Some(&q) = index.get(&key(y)) {
                 let d = (0..3)
