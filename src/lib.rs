@@ -15,6 +15,7 @@
 //! Modules: [`model`] (lattice, contact law, units), [`bloch`] (unit-cell solver), [`qep`]
 //! (dense QEP kernels), [`io`] (tables, plots).
 
+pub mod analysis;
 pub mod bloch;
 pub mod error;
 pub mod finite;

@@ -1,0 +1,267 @@
+//! Validation of a finite block against the unit cell (issue: Bloch projection and validation).
+//!
+//! For a periodic block every mode, rotated into a pure Bloch wave, must be a Bloch root at
+//! its k; conversely every Bloch root at an allowed k inside the searched set must have been
+//! found, multiplicities included. For a free block the projection gives the specimen's
+//! dispersion as a cloud (k, w, weight), boundary modes showing as low weight.
+
+use crate::analysis::projection::{project_modes, wave_vector_grid, ProjectedMode};
+use crate::bloch::{BlochPoint, BlochSolver, Branch};
+use crate::error::Result;
+use crate::finite::assemble::Matrices;
+use crate::finite::block::Block;
+use crate::finite::eigs::ModeSolution;
+use crate::model::Model;
+use num_complex::Complex64 as C64;
+use rayon::prelude::*;
+
+/// Which part of the spectrum the finite solver was asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Searched {
+    /// The modes nearest a target what (the whole disc up to the farthest mode returned).
+    Target(f64),
+    /// All modes with Re what in [a, b].
+    Window(f64, f64),
+}
+
+/// One finite mode beside its Bloch root.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModeCheck {
+    pub omega: [f64; 2],
+    /// Dominant wave vector R k.
+    pub k: [f64; 3],
+    pub weight: f64,
+    pub branch: Option<Branch>,
+    pub bloch_omega: [f64; 2],
+    /// |w_finite - w_Bloch| / |w_Bloch|.
+    pub rel_error: f64,
+    /// Backward error of the (rotated) mode on the global sparse M, D, K.
+    pub backward_error: f64,
+}
+
+/// A Bloch root that the finite solver should have found.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MissingRoot {
+    pub k: [f64; 3],
+    pub omega: [f64; 2],
+    pub branch: Branch,
+}
+
+/// The verdict.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Validation {
+    pub modes: Vec<ModeCheck>,
+    pub max_rel_error: f64,
+    pub missing: Vec<MissingRoot>,
+    pub min_weight: f64,
+    /// Bloch roots inside the searched set (with multiplicity).
+    pub required: usize,
+}
+
+impl Validation {
+    /// Worst error within `tol`, weights 1 within `tol`, nothing missing.
+    pub fn passes(&self, tol: f64) -> bool {
+        self.max_rel_error <= tol
+            && self.missing.is_empty()
+            && (1.0 - self.min_weight) <= tol.max(1e-10)
+    }
+}
+
+fn flat(v: &[[C64; 6]]) -> Vec<C64> {
+    v.iter().flat_map(|u| u.iter().copied()).collect()
+}
+
+/// Bloch roots with their branch labels at one k.
+fn bloch_roots(p: &BlochPoint) -> Vec<(C64, Branch)> {
+    p.modes
+        .iter()
+        .flat_map(|m| [(m.root.omega, m.branch), (m.partner.omega, m.branch)])
+        .collect()
+}
+
+/// Projects the modes of a block (rotating clusters into Bloch waves when periodic).
+pub fn project(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<ProjectedMode>> {
+    let omegas: Vec<C64> = sol.modes.iter().map(|m| m.omega).collect();
+    let vectors: Vec<Vec<[C64; 6]>> = sol.modes.iter().map(|m| m.vector.clone()).collect();
+    let clusters: Vec<usize> = sol.modes.iter().map(|m| m.cluster).collect();
+    let periodic = block.allowed_wave_vectors().is_ok();
+    project_modes(
+        &model.lattice,
+        block,
+        &model.mass_diagonal(),
+        &omegas,
+        &vectors,
+        &clusters,
+        periodic,
+    )
+}
+
+/// Validates the modes of a periodic block against the Bloch solver.
+pub fn validate_periodic(
+    model: &Model,
+    block: &Block,
+    mat: &Matrices,
+    sol: &ModeSolution,
+    searched: Searched,
+) -> Result<Validation> {
+    let ks = block.allowed_wave_vectors()?;
+    let projected = project(model, block, sol)?;
+    let solver = BlochSolver::new(model.clone())?;
+    let points: Vec<BlochPoint> = ks
+        .par_iter()
+        .map(|&k| solver.solve(k, None))
+        .collect::<Result<_>>()?;
+    let roots: Vec<Vec<(C64, Branch)>> = points.iter().map(bloch_roots).collect();
+    let mut modes = Vec::new();
+    for pm in &projected {
+        let (bw, br) = roots[pm.k_index]
+            .iter()
+            .copied()
+            .min_by(|a, b| (a.0 - pm.omega).norm().total_cmp(&(b.0 - pm.omega).norm()))
+            .unwrap();
+        let rel = (pm.omega - bw).norm() / bw.norm().max(f64::MIN_POSITIVE);
+        modes.push(ModeCheck {
+            omega: [pm.omega.re, pm.omega.im],
+            k: pm.k,
+            weight: pm.weight,
+            branch: Some(br),
+            bloch_omega: [bw.re, bw.im],
+            rel_error: if bw.norm() == 0.0 {
+                pm.omega.norm()
+            } else {
+                rel
+            },
+            backward_error: mat.backward_error(pm.omega, &flat(&pm.vector)),
+        });
+    }
+    // completeness: every Bloch root inside the searched set, matched by (k, w) with multiplicity
+    let inside = |w: C64| -> bool {
+        match searched {
+            Searched::Window(a, b) => w.re >= a && w.re <= b,
+            Searched::Target(t) => {
+                let r = projected
+                    .iter()
+                    .map(|m| (m.omega - t).norm())
+                    .fold(0.0, f64::max);
+                (w - t).norm() < r * (1.0 - 1e-8)
+            }
+        }
+    };
+    let mut used = vec![false; projected.len()];
+    let mut missing = Vec::new();
+    let mut required = 0;
+    for (ki, rs) in roots.iter().enumerate() {
+        for &(w, b) in rs {
+            if !inside(w) {
+                continue;
+            }
+            required += 1;
+            let tol = 1e-8 * w.norm().max(1e-12);
+            let hit = projected
+                .iter()
+                .enumerate()
+                .position(|(j, m)| !used[j] && m.k_index == ki && (m.omega - w).norm() <= tol);
+            match hit {
+                Some(j) => used[j] = true,
+                None => missing.push(MissingRoot {
+                    k: ks[ki],
+                    omega: [w.re, w.im],
+                    branch: b,
+                }),
+            }
+        }
+    }
+    let max_rel_error = modes.iter().map(|m| m.rel_error).fold(0.0, f64::max);
+    let min_weight = modes.iter().map(|m| m.weight).fold(1.0, f64::min);
+    Ok(Validation {
+        modes,
+        max_rel_error,
+        missing,
+        min_weight,
+        required,
+    })
+}
+
+/// One point of a free block's cloud.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CloudPoint {
+    /// Dominant wave vector R k (shortest equivalent).
+    pub k: [f64; 3],
+    pub khat: f64,
+    pub omega: [f64; 2],
+    /// Standing-wave weight w(k) + w(-k) (capped at 1), w(k) = N |c(k)|^2 / |U|^2 the fraction of
+    /// the norm carried by exp(-j k.X), on the grid of a block twice as large (a free block's
+    /// modes are standing waves k = m pi / L, splitting their norm between k and -k).
+    pub weight: f64,
+}
+
+/// The dispersion cloud of a (free) block's modes.
+pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<CloudPoint>> {
+    use crate::analysis::projection::{dominant, fold, refined_grid, spectrum};
+    let ks = refined_grid(&model.lattice, block, 2)?;
+    let pos = block.positions();
+    // index of -k for each grid k: equal Bloch phases on a sample of sites
+    let sample: Vec<[f64; 3]> = pos
+        .iter()
+        .step_by((pos.len() / 64).max(1))
+        .copied()
+        .collect();
+    let phase = |k: &[f64; 3], sign: f64| -> Vec<C64> {
+        sample
+            .iter()
+            .map(|x| C64::from_polar(1.0, sign * (k[0] * x[0] + k[1] * x[1] + k[2] * x[2])))
+            .collect()
+    };
+    let plus: Vec<Vec<C64>> = ks.iter().map(|k| phase(k, 1.0)).collect();
+    let minus: Vec<usize> = ks
+        .iter()
+        .map(|k| {
+            let m = phase(k, -1.0);
+            (0..ks.len())
+                .min_by(|&a, &b| {
+                    let da: f64 = plus[a]
+                        .iter()
+                        .zip(&m)
+                        .map(|(x, y)| (x - y).norm_sqr())
+                        .sum();
+                    let db: f64 = plus[b]
+                        .iter()
+                        .zip(&m)
+                        .map(|(x, y)| (x - y).norm_sqr())
+                        .sum();
+                    da.total_cmp(&db)
+                })
+                .unwrap()
+        })
+        .collect();
+    let mass = model.mass_diagonal();
+    Ok(sol
+        .modes
+        .iter()
+        .map(|mode| {
+            let spec = spectrum(pos, &mass, &mode.vector, &ks);
+            let paired: Vec<(f64, [C64; 6])> = (0..ks.len())
+                .map(|i| {
+                    (
+                        (if minus[i] == i {
+                            spec[i].0
+                        } else {
+                            spec[i].0 + spec[minus[i]].0
+                        })
+                        .min(1.0),
+                        spec[i].1,
+                    )
+                })
+                .collect();
+            let (ki, w) = dominant(&paired);
+            let k = fold(&model.lattice, block.sites(), ks[ki]);
+            let kn = (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
+            CloudPoint {
+                k,
+                khat: crate::model::units::khat_from_rk(kn),
+                omega: [mode.omega.re, mode.omega.im],
+                weight: w,
+            }
+        })
+        .collect())
+}

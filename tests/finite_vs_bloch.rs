@@ -1,0 +1,164 @@
+//! Finite blocks against the unit cell: every periodic mode is a Bloch root at its k (within
+//! 1e-10), every Bloch root inside the searched set is found with its multiplicity, projection
+//! weights are 1 after the cluster rotation; a free block's long waves land near the Bloch
+//! curves; and the modes obey the equations of motion in time (RK4).
+
+use grainwave::analysis::time_domain::recover_frequency;
+use grainwave::analysis::validate::{cloud, validate_periodic, Searched};
+use grainwave::bloch::BlochSolver;
+use grainwave::finite::assemble::Matrices;
+use grainwave::finite::block::{Block, Boundary};
+use grainwave::finite::eigs::{solve_modes, ModeOptions};
+use grainwave::model::{ContactLaw, Lattice, Model};
+use num_complex::Complex64 as C64;
+
+fn model(l: Lattice) -> Model {
+    // non-proportional damping: the general QEP path
+    Model::new(l, ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(), 0.4).unwrap()
+}
+
+fn check_periodic(l: Lattice, n: usize, target: f64, nev: usize) {
+    let m = model(l);
+    let block = Block::uniform(&m.lattice, [n, n, n], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target,
+        nev,
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let v = validate_periodic(&m, &block, &mat, &sol, Searched::Target(target)).unwrap();
+    let name = format!("{:?} {n}^3 target {target}", m.lattice.kind());
+    assert!(v.modes.len() >= nev, "{name}: {} modes", v.modes.len());
+    assert!(
+        v.max_rel_error <= 1e-10,
+        "{name}: worst |w - w_Bloch|/|w_Bloch| = {:e}",
+        v.max_rel_error
+    );
+    assert!(
+        v.missing.is_empty(),
+        "{name}: missing Bloch roots {:?}",
+        v.missing
+    );
+    assert!(v.required > 0);
+    for c in &v.modes {
+        assert!(
+            (1.0 - c.weight).abs() <= 1e-10,
+            "{name}: weight {} at k {:?}",
+            c.weight,
+            c.k
+        );
+        // the rotated modes are combinations of modes converged to tol = 1e-10
+        assert!(
+            c.backward_error < 1e-10,
+            "{name}: rotated mode backward error {:e}",
+            c.backward_error
+        );
+    }
+}
+
+#[test]
+fn periodic_fcc_acoustic_and_optical_targets() {
+    check_periodic(Lattice::fcc(), 3, 1.0, 20);
+    check_periodic(Lattice::fcc(), 3, 6.0, 20);
+}
+
+#[test]
+fn periodic_bcc_acoustic_and_optical_targets() {
+    check_periodic(Lattice::bcc(), 3, 1.0, 20);
+    check_periodic(Lattice::bcc(), 4, 5.0, 24);
+}
+
+/// Long waves of a free FCC block: modes dominated by one standing plane wave (weight >= 0.3)
+/// at small k lie near the unit cell's acoustic branches (within 20%: the surfaces perturb
+/// them), while surface-dominated modes show as low weight.
+#[test]
+fn free_block_long_waves_land_near_bloch_curves() {
+    let m = model(Lattice::fcc());
+    let block = Block::uniform(&m.lattice, [4, 4, 4], Boundary::Free).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: 0.5,
+        nev: 40,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let pts = cloud(&m, &block, &sol).unwrap();
+    let solver = BlochSolver::new(m.clone()).unwrap();
+    let mut checked = 0;
+    // a 4^3 block is mostly surface: its longest standing waves (Rk = 0.28) carry weight 0.3-0.4
+    // in one +-k pair; a 6^3 block's reach 0.49 and land within 1% of the LA branch (README)
+    for p in pts
+        .iter()
+        .filter(|p| p.weight >= 0.3 && p.khat > 0.0 && p.khat < 0.3)
+    {
+        let b = solver.solve(p.k, None).unwrap();
+        let nearest = b
+            .modes
+            .iter()
+            .map(|mm| (mm.root.omega.re - p.omega[0]).abs() / mm.root.omega.re)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest < 0.2,
+            "mode w = {:?} at k {:?} (weight {}) is {:.0}% from every branch",
+            p.omega,
+            p.k,
+            p.weight,
+            100.0 * nearest
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 2,
+        "only {checked} long-wave modes with weight >= 0.3"
+    );
+    // surface-dominated modes show as low weight
+    assert!(pts.iter().filter(|p| p.weight < 0.2).count() >= 10);
+}
+
+/// RK4 on M u'' + D u' + K u = 0 from Re of a computed mode gives back the modal w to the
+/// scheme's own accuracy, with 4th-order convergence.
+#[test]
+fn time_integration_recovers_the_modal_frequency() {
+    let m = model(Lattice::fcc());
+    let block = Block::uniform(&m.lattice, [2, 2, 2], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    for target in [1.5, 5.5] {
+        let sol = solve_modes(
+            &mat,
+            &ModeOptions {
+                target,
+                nev: 1,
+                ..Default::default()
+            },
+            |_| {},
+        )
+        .unwrap();
+        let mode = &sol.modes[0];
+        let x: Vec<C64> = mode.vector.iter().flat_map(|u| u.iter().copied()).collect();
+        let coarse = recover_frequency(&mat, mode.omega, &x, 3.0, 100);
+        let fine = recover_frequency(&mat, mode.omega, &x, 3.0, 200);
+        for f in [&coarse, &fine] {
+            // the fit recovers exactly what the scheme does to this mode
+            assert!(
+                (f.omega - f.omega_scheme).norm() <= 1e-9 * mode.omega.norm(),
+                "fit {} vs scheme {}",
+                f.omega,
+                f.omega_scheme
+            );
+        }
+        let e1 = (coarse.omega - mode.omega).norm();
+        let e2 = (fine.omega - mode.omega).norm();
+        let lh = mode.omega.norm() * coarse.h;
+        assert!(
+            e1 <= 2.0 * lh.powi(4) / 120.0 * mode.omega.norm(),
+            "error {e1:e} beyond the RK4 bound"
+        );
+        assert!(
+            e1 / e2 > 12.0 && e1 / e2 < 20.0,
+            "order: error ratio {} for h/2 (expect 16)",
+            e1 / e2
+        );
+    }
+}
