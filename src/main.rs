@@ -27,6 +27,8 @@ enum Command {
     Bloch(cli::bloch::Args),
     /// Damped modes of a finite block of spheres near a target frequency.
     Modes(cli::modes::Args),
+    /// Validate a finite block's modes against the unit cell (Bloch projection).
+    Validate(cli::validate::Args),
 }
 
 fn main() {
@@ -34,6 +36,7 @@ fn main() {
     let result = match cli.command {
         Command::Bloch(a) => cli::bloch::run(a),
         Command::Modes(a) => cli::modes::run(a),
+        Command::Validate(a) => cli::validate::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -277,3 +277,30 @@ fn free_rotations_when_tangential_law_vanishes() {
         assert!(zeros >= 6, "{zeros} exact zeros at {k:?}");
     }
 }
+
+/// A sweep that starts at Gamma (where the three acoustic modes are one free cluster with
+/// arbitrary labels) must still label the fastest acoustic branch LA, everywhere after Gamma.
+#[test]
+fn sweep_from_gamma_keeps_la_above_ta() {
+    use grainwave::bloch::sweep::{linspace, straight_line};
+    for lat in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        let s = solver(lat.clone(), 0.05, 1.0, 0.5);
+        for dir in [[0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]] {
+            let sweep = s
+                .sweep(&straight_line(dir, &linspace(0.0, 0.5, 60)), Some(dir))
+                .unwrap();
+            for p in &sweep.points[1..] {
+                let la = branch(&p.point, Branch::LA)[0].re;
+                for ta in branch(&p.point, Branch::TA) {
+                    assert!(
+                        la >= ta.re,
+                        "{:?} {dir:?} khat {}: LA {la} below TA {}",
+                        lat.kind(),
+                        p.khat,
+                        ta.re
+                    );
+                }
+            }
+        }
+    }
+}

@@ -5,7 +5,7 @@
 //! found, multiplicities included. For a free block the projection gives the specimen's
 //! dispersion as a cloud (k, w, weight), boundary modes showing as low weight.
 
-use crate::analysis::projection::{project_modes, wave_vector_grid, ProjectedMode};
+use crate::analysis::projection::{project_modes, ProjectedMode};
 use crate::bloch::{BlochPoint, BlochSolver, Branch};
 use crate::error::Result;
 use crate::finite::assemble::Matrices;

@@ -144,20 +144,75 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
             .map(|c| cl.iter().filter(|&&x| x == c).count())
             .collect();
         let mut taken = vec![false; n];
-        let mut new_labels: Vec<Vec<Branch>> = vec![Vec::new(); n];
+        // matched: previous mode a -> current cluster c
+        let mut matched: Vec<(usize, usize)> = Vec::new();
         for (_, a, c) in pairs {
             if taken[a] || cap[c] == 0 {
                 continue;
             }
             taken[a] = true;
             cap[c] -= 1;
-            new_labels[c].push(prev.modes[a].branch);
+            matched.push((a, c));
         }
+        // clusters of the previous point: inside a degenerate cluster the eigenvectors (and so
+        // the labels carried by continuity) are arbitrary; the current point's own labels decide
+        // there when they use the same labels
+        let mut pcl: Vec<usize> = (0..n).collect();
+        for a in 0..n {
+            for b in 0..a {
+                let (x, y) = (prev.modes[a].root.omega, prev.modes[b].root.omega);
+                let (xp, yp) = (prev.modes[a].partner.omega, prev.modes[b].partner.omega);
+                let sc = cabs(x).max(cabs(y));
+                if (cabs(x - y) <= 1e-9 * sc || sc == 0.0)
+                    && cabs(xp - yp) <= 1e-9 * cabs(xp).max(cabs(yp)).max(f64::MIN_POSITIVE)
+                {
+                    pcl[a] = pcl[b];
+                }
+            }
+        }
+        let own: Vec<Branch> = cur.modes.iter().map(|m| m.branch).collect();
+        let mut new_labels: Vec<Vec<Branch>> = vec![Vec::new(); n];
+        for (a, c) in &matched {
+            new_labels[*c].push(prev.modes[*a].branch);
+        }
+        let mut assigned: Vec<Option<Branch>> = vec![None; n];
         for c in 0..n {
             let members: Vec<usize> = (0..n).filter(|&b| cl[b] == c).collect();
             let mut labels = std::mem::take(&mut new_labels[c]);
             labels.sort_by_key(|b| b.order());
             for (b, l) in members.into_iter().zip(labels) {
+                assigned[b] = Some(l);
+            }
+        }
+        for p in 0..n {
+            if pcl[p] != p {
+                continue;
+            }
+            let group: Vec<usize> = (0..n).filter(|&a| pcl[a] == pcl[p]).collect();
+            if group.len() < 2 {
+                continue;
+            }
+            // current modes that descend from this previous cluster (through their clusters)
+            let cl_ref = &cl;
+            let targets: Vec<usize> = matched
+                .iter()
+                .filter(|(a, _)| group.contains(a))
+                .flat_map(|(_, c)| (0..n).filter(move |&b| cl_ref[b] == *c))
+                .collect::<std::collections::BTreeSet<usize>>()
+                .into_iter()
+                .collect();
+            let mut want: Vec<Branch> = targets.iter().filter_map(|&b| assigned[b]).collect();
+            let mut have: Vec<Branch> = targets.iter().map(|&b| own[b]).collect();
+            want.sort_by_key(|b| b.order());
+            have.sort_by_key(|b| b.order());
+            if want == have {
+                for &b in &targets {
+                    assigned[b] = Some(own[b]);
+                }
+            }
+        }
+        for (b, l) in assigned.into_iter().enumerate() {
+            if let Some(l) = l {
                 cur.modes[b].branch = l;
             }
         }

@@ -4,3 +4,4 @@ pub mod bloch;
 pub mod bloch_plot;
 pub mod common;
 pub mod modes;
+pub mod validate;

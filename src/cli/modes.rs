@@ -61,7 +61,7 @@ pub struct Args {
     pub verbose: bool,
 }
 
-fn parse_cells(s: &str) -> Result<[usize; 3]> {
+pub(crate) fn parse_cells(s: &str) -> Result<[usize; 3]> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let parse = |p: &str| -> Result<usize> {
         p.parse::<usize>()
@@ -81,7 +81,7 @@ fn parse_cells(s: &str) -> Result<[usize; 3]> {
     Ok(c)
 }
 
-fn parse_boundary(s: &str) -> Result<[Boundary; 3]> {
+pub(crate) fn parse_boundary(s: &str) -> Result<[Boundary; 3]> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let one = |p: &str| -> Result<Boundary> {
         p.parse::<Boundary>()
@@ -94,7 +94,7 @@ fn parse_boundary(s: &str) -> Result<[Boundary; 3]> {
     })
 }
 
-fn parse_window(s: &str) -> Result<(f64, f64)> {
+pub(crate) fn parse_window(s: &str) -> Result<(f64, f64)> {
     let Some((a, b)) = s.split_once(':') else {
         bail!("--window: expected A:B, got {s:?}");
     };

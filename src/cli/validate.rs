@@ -1,0 +1,292 @@
+//! `grainwave validate`: a finite block's modes against the unit-cell solver.
+
+use crate::cli::common::{emit, parse_vec3, Format};
+use crate::cli::modes::{parse_boundary, parse_cells, parse_window};
+use anyhow::{bail, Result};
+use grainwave::analysis::validate::{cloud, validate_periodic, Searched};
+use grainwave::bloch::sweep::{linspace, straight_line};
+use grainwave::bloch::{BlochSolver, Branch};
+use grainwave::finite::assemble::Matrices;
+use grainwave::finite::block::{Block, Boundary};
+use grainwave::finite::eigs::{solve_modes, ModeOptions};
+use grainwave::io::plot::{Axes, Figure, Series, Style};
+use std::path::PathBuf;
+
+/// Arguments of `grainwave validate` (the block flags are those of `grainwave modes`).
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "A periodic block: each mode is rotated (within its degenerate cluster) into a pure Bloch wave,\nmatched to the Bloch root at its dominant k, and every Bloch root at an allowed k inside the searched\nset must have been found (multiplicities included). Exit status 2 when the worst relative error\nexceeds --max-rel-error or a root is missing.\nA free block: the modes' plane-wave cloud (k, w, weight), optionally plotted beside the Bloch curves.\n\nExamples:\n  grainwave validate --lattice fcc --cells 3,3,3 --boundary periodic --zeta 0.05 --rk 1 --rd 0.5 --target 1 --nev 20\n  grainwave validate --lattice fcc --cells 4,4,4 --boundary free --target 0.5 --nev 40 --plot output/free_cloud.svg"
+)]
+pub struct Args {
+    #[command(flatten)]
+    pub model: crate::cli::common::ModelArgs,
+    /// Cubic cells NX,NY,NZ (or N).
+    #[arg(long, value_name = "NX,NY,NZ", default_value = "3,3,3")]
+    pub cells: String,
+    /// periodic or free, or one per axis X,Y,Z.
+    #[arg(long, value_name = "periodic|free", default_value = "periodic")]
+    pub boundary: String,
+    /// Target what: the modes nearest it.
+    #[arg(long, value_name = "W0", allow_negative_numbers = true)]
+    pub target: Option<f64>,
+    /// Number of modes (whole degenerate clusters are always returned).
+    #[arg(long, default_value_t = 20)]
+    pub nev: usize,
+    /// All modes with Re what in [A, B] instead of the nearest --nev.
+    #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
+    pub window: Option<String>,
+    /// Convergence tolerance of the eigensolver.
+    #[arg(long, default_value_t = 1e-10)]
+    pub tol: f64,
+    /// Largest acceptable |w_finite - w_Bloch| / |w_Bloch| (periodic blocks).
+    #[arg(long, default_value_t = 1e-9)]
+    pub max_rel_error: f64,
+    /// Draw the modes (markers, opacity = weight) beside the Bloch curves along --dir, as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// Direction of the Bloch curves in --plot.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        default_value = "0,0,1",
+        allow_hyphen_values = true
+    )]
+    pub dir: String,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Csv)]
+    pub format: Format,
+    /// Write the table here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Progress and details on stderr.
+    #[arg(short, long)]
+    pub verbose: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if a.model.normals.is_some() {
+        bail!("--normals: finite blocks need a cubic lattice; use --lattice fcc|bcc|sc");
+    }
+    let model = a.model.model()?;
+    let cells = parse_cells(&a.cells)?;
+    let boundary = parse_boundary(&a.boundary)?;
+    let window = a.window.as_deref().map(parse_window).transpose()?;
+    let target = match (a.target, window) {
+        (Some(t), _) if t.is_finite() => t,
+        (Some(t), _) => bail!("--target: must be a finite number, got {t}"),
+        (None, Some((lo, hi))) => 0.5 * (lo + hi),
+        (None, None) => bail!("--target: give the target frequency W0 (or a --window A:B)"),
+    };
+    if a.nev == 0 {
+        bail!("--nev: must be at least 1");
+    }
+    if !(a.tol > 0.0 && a.tol < 1.0) {
+        bail!("--tol: must be in (0, 1), got {}", a.tol);
+    }
+    if !(a.max_rel_error > 0.0) {
+        bail!("--max-rel-error: must be > 0, got {}", a.max_rel_error);
+    }
+    let dir = parse_vec3("--dir", &a.dir)?;
+    if dir.iter().all(|v| *v == 0.0) {
+        bail!("--dir must not be the zero vector");
+    }
+    let block =
+        Block::new(&model.lattice, cells, boundary).map_err(|e| anyhow::anyhow!("--cells: {e}"))?;
+    let mat = Matrices::assemble(&block, &model);
+    if window.is_none() && a.nev > 2 * mat.n {
+        bail!(
+            "--nev: {} is more than the {} roots of a {}-DOF block",
+            a.nev,
+            2 * mat.n,
+            mat.n
+        );
+    }
+    let periodic = boundary.iter().all(|b| *b == Boundary::Periodic);
+    let opts = ModeOptions {
+        target,
+        nev: a.nev,
+        window,
+        tol: a.tol,
+        proportional: model.law.proportional_factor(),
+        max_cluster: if periodic { 48 } else { 16 },
+        ..Default::default()
+    };
+    let verbose = a.verbose;
+    let sol = solve_modes(&mat, &opts, |s| {
+        if verbose {
+            eprintln!("{s}");
+        }
+    })
+    .map_err(crate::cli::common::flagify)?;
+    for m in &sol.messages {
+        eprintln!("note: {m}");
+    }
+    let solver = BlochSolver::new(model.clone())?;
+    if periodic {
+        let searched = match window {
+            Some((lo, hi)) => Searched::Window(lo, hi),
+            None => Searched::Target(target),
+        };
+        let v = validate_periodic(&model, &block, &mat, &sol, searched)?;
+        let text = match a.format {
+            Format::Json => {
+                let mut doc = serde_json::to_value(&v)?;
+                // keep the documented shape: branch as its name
+                if let Some(ms) = doc["modes"].as_array_mut() {
+                    for (m, c) in ms.iter_mut().zip(&v.modes) {
+                        m["branch"] = serde_json::json!(c.branch.map(|b| b.name()));
+                    }
+                }
+                serde_json::to_string_pretty(&doc)? + "\n"
+            }
+            Format::Csv => {
+                let mut s = String::from("index,Re_what,Im_what,Rkx,Rky,Rkz,weight,branch,Re_what_bloch,Im_what_bloch,rel_error,backward_error\n");
+                for (i, m) in v.modes.iter().enumerate() {
+                    s.push_str(&format!(
+                        "{i},{:.16e},{:.16e},{:e},{:e},{:e},{:.12},{},{:.16e},{:.16e},{:.3e},{:.3e}\n",
+                        m.omega[0], m.omega[1], m.k[0], m.k[1], m.k[2], m.weight, m.branch.map_or("", Branch::name), m.bloch_omega[0], m.bloch_omega[1], m.rel_error, m.backward_error
+                    ));
+                }
+                s
+            }
+        };
+        if let Some(p) = &a.plot {
+            let pts: Vec<(f64, f64, f64)> = v
+                .modes
+                .iter()
+                .map(|m| (khat(m.k), m.omega[0], m.weight))
+                .collect();
+            write_plot(p, &solver, dir, &pts, "periodic block")?;
+        }
+        emit(a.out.as_ref(), &text)?;
+        eprintln!(
+            "validation: {} modes, worst |w - w_Bloch|/|w_Bloch| = {:.2e}, lowest weight {:.12}, {} Bloch roots required, {} missing",
+            v.modes.len(),
+            v.max_rel_error,
+            v.min_weight,
+            v.required,
+            v.missing.len()
+        );
+        if !v.passes(a.max_rel_error) {
+            eprintln!(
+                "error: validation failed (tolerance {:.1e})",
+                a.max_rel_error
+            );
+            std::process::exit(2);
+        }
+        Ok(())
+    } else {
+        let pts = cloud(&model, &block, &sol)?;
+        let text = match a.format {
+            Format::Json => {
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "modes": pts.iter().map(|p| serde_json::json!({"omega": p.omega, "k": p.k, "khat": p.khat, "weight": p.weight})).collect::<Vec<_>>(),
+                    "boundary": "free (weights: standing waves, k and -k together)",
+                }))? + "\n"
+            }
+            Format::Csv => {
+                let mut s = String::from("index,Re_what,Im_what,Rkx,Rky,Rkz,khat,weight\n");
+                for (i, p) in pts.iter().enumerate() {
+                    s.push_str(&format!(
+                        "{i},{:.16e},{:.16e},{:e},{:e},{:e},{:.6},{:.6}\n",
+                        p.omega[0], p.omega[1], p.k[0], p.k[1], p.k[2], p.khat, p.weight
+                    ));
+                }
+                s
+            }
+        };
+        if let Some(p) = &a.plot {
+            let cl: Vec<(f64, f64, f64)> =
+                pts.iter().map(|p| (p.khat, p.omega[0], p.weight)).collect();
+            write_plot(p, &solver, dir, &cl, "free block")?;
+        }
+        emit(a.out.as_ref(), &text)?;
+        eprintln!("free block: {} modes projected; weights are standing-wave fractions (low = surface-dominated)", pts.len());
+        Ok(())
+    }
+}
+
+fn khat(k: [f64; 3]) -> f64 {
+    grainwave::model::units::khat_from_rk((k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt())
+}
+
+/// Bloch curves (Re w) along `dir` with the modes as markers (opacity = weight).
+fn write_plot(
+    path: &std::path::Path,
+    solver: &BlochSolver,
+    dir: [f64; 3],
+    pts: &[(f64, f64, f64)],
+    what: &str,
+) -> Result<()> {
+    let kmax = pts.iter().map(|p| p.0).fold(0.5, f64::max) * 1.05;
+    let khats = linspace(0.0, kmax, 200);
+    let sweep = solver.sweep(&straight_line(dir, &khats), Some(dir))?;
+    let mut series = Vec::new();
+    for (b, occ) in [
+        (Branch::LA, 0),
+        (Branch::TA, 0),
+        (Branch::TA, 1),
+        (Branch::LO, 0),
+        (Branch::TO, 0),
+        (Branch::TO, 1),
+    ] {
+        let y: Vec<f64> = sweep
+            .points
+            .iter()
+            .map(|p| {
+                p.point
+                    .modes
+                    .iter()
+                    .filter(|m| m.branch == b)
+                    .nth(occ)
+                    .map_or(f64::NAN, |m| m.root.omega.re)
+            })
+            .collect();
+        let color = match b {
+            Branch::LA => "#0072B2",
+            Branch::TA => "#D55E00",
+            Branch::LO => "#009E73",
+            Branch::TO => "#CC79A7",
+        };
+        series.push(Series {
+            label: if occ == 0 {
+                format!("Bloch {}", b.name())
+            } else {
+                String::new()
+            },
+            x: khats.clone(),
+            y,
+            style: if occ == 1 { Style::Dashed } else { Style::Line },
+            color: Some(color.into()),
+            ..Default::default()
+        });
+    }
+    series.push(Series {
+        label: format!("{what} modes (opacity = weight)"),
+        x: pts.iter().map(|p| p.0).collect(),
+        y: pts.iter().map(|p| p.1).collect(),
+        style: Style::Markers,
+        color: Some("#000000".into()),
+        alpha: Some(pts.iter().map(|p| p.2.clamp(0.05, 1.0)).collect()),
+        label_at_end: false,
+    });
+    let d = grainwave::bloch::branches::unit(dir);
+    let axes = Axes {
+        title: format!(
+            "finite modes vs Bloch curves along [{:.2} {:.2} {:.2}]",
+            d[0], d[1], d[2]
+        ),
+        xlabel: "khat = 2R|k|/pi of the dominant plane wave".into(),
+        ylabel: "Re what = Re w sqrt(m/kn)".into(),
+        series,
+        ..Default::default()
+    };
+    let fig = Figure::new(
+        format!("{what}: spectral decomposition of the modes"),
+        1,
+        1,
+        vec![axes],
+    );
+    grainwave::io::atomic::write_atomic(path, fig.to_svg().as_bytes())?;
+    Ok(())
+}

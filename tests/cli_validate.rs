@@ -1,0 +1,90 @@
+//! `grainwave validate` as a user runs it.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_grainwave"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn periodic_json_shape_and_exit_codes() {
+    let base = [
+        "validate",
+        "--lattice",
+        "bcc",
+        "--cells",
+        "3,3,3",
+        "--boundary",
+        "periodic",
+        "--zeta",
+        "0.05",
+        "--rk",
+        "1",
+        "--rd",
+        "0.5",
+        "--target",
+        "1",
+        "--nev",
+        "12",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--format", "json"]);
+    let (code, out, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["max_rel_error"].as_f64().unwrap() < 1e-10);
+    assert_eq!(v["missing"].as_array().unwrap().len(), 0);
+    let modes = v["modes"].as_array().unwrap();
+    assert!(modes.len() >= 12);
+    for m in modes {
+        assert_eq!(m["omega"].as_array().unwrap().len(), 2);
+        assert_eq!(m["k"].as_array().unwrap().len(), 3);
+        assert_eq!(m["bloch_omega"].as_array().unwrap().len(), 2);
+        assert!((m["weight"].as_f64().unwrap() - 1.0).abs() < 1e-10);
+        assert!(m["rel_error"].as_f64().unwrap() < 1e-10);
+    }
+    // an impossible tolerance fails with exit status 2
+    let mut strict = base.to_vec();
+    strict.extend(["--max-rel-error", "1e-300"]);
+    let (code, _, err) = run(&strict);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("validation failed"));
+}
+
+#[test]
+fn bad_block_flags_are_named() {
+    for (args, flag) in [
+        (
+            vec!["validate", "--cells", "0,1,1", "--target", "1"],
+            "--cells",
+        ),
+        (
+            vec!["validate", "--boundary", "sticky", "--target", "1"],
+            "--boundary",
+        ),
+        (
+            vec![
+                "validate", "--cells", "2,2,2", "--nev", "0", "--target", "1",
+            ],
+            "--nev",
+        ),
+        (
+            vec!["validate", "--cells", "2,2,2", "--window", "3:1"],
+            "--window",
+        ),
+        (vec!["validate", "--cells", "2,2,2"], "--target"),
+    ] {
+        let (code, _, err) = run(&args);
+        assert_ne!(code, 0);
+        assert!(err.contains(flag), "{args:?}: {err}");
+        assert!(!err.contains("panicked"));
+    }
+}
