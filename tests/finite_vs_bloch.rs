@@ -62,6 +62,8 @@ fn check_periodic(l: Lattice, n: usize, target: f64, nev: usize) {
 fn periodic_fcc_acoustic_and_optical_targets() {
     check_periodic(Lattice::fcc(), 3, 1.0, 20);
     check_periodic(Lattice::fcc(), 3, 6.0, 20);
+    // reaches down to the free translations (w = 0, double roots sharing vectors)
+    check_periodic(Lattice::fcc(), 3, 1.0, 30);
 }
 
 #[test]

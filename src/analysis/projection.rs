@@ -291,6 +291,17 @@ pub fn project_modes(
                 });
             }
         }
+        // free modes (w = 0: Kbar U = Dbar U = 0) are double roots sharing one vector each
+        // (a Jordan chain of the linearisation): repeat the vectors for the second copies
+        let base = found.len();
+        if base > 0 && base < c && mean_omega.norm() <= 1e-8 {
+            let start = out.len() - base;
+            for t in 0..c - base {
+                let again = out[start + t % base].clone();
+                out.push(again);
+                found.push(Vec::new());
+            }
+        }
         if found.len() < c {
             return Err(Error::Numerical(format!(
                 "cluster of {c} modes near w = {mean_omega} spans only {} Bloch waves",

@@ -143,7 +143,7 @@ pub fn validate_periodic(
                     .iter()
                     .map(|m| (m.omega - t).norm())
                     .fold(0.0, f64::max);
-                (w - t).norm() < r * (1.0 - 1e-8)
+                (w - t).norm() <= r * (1.0 + 1e-8) // whole clusters: the rim counts too
             }
         }
     };

@@ -52,6 +52,8 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub dir: String,
+    #[command(flatten)]
+    pub vtk: crate::cli::finite_vtk::VtkArgs,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Csv)]
     pub format: Format,
@@ -128,6 +130,23 @@ pub fn run(a: Args) -> Result<()> {
             None => Searched::Target(target),
         };
         let v = validate_periodic(&model, &block, &mat, &sol, searched)?;
+        if a.vtk.vtk.is_some() {
+            // the rotated (pure Bloch) modes, with their k, weight and branch
+            let projected = grainwave::analysis::validate::project(&model, &block, &sol)?;
+            let drawn: Vec<_> = projected
+                .iter()
+                .zip(&v.modes)
+                .map(|(p, c)| crate::cli::finite_vtk::DrawnMode {
+                    omega: p.omega,
+                    backward_error: c.backward_error,
+                    vector: &p.vector,
+                    k: Some(p.k),
+                    weight: Some(p.weight),
+                    branch: c.branch.map(|b| b.name().to_string()),
+                })
+                .collect();
+            crate::cli::finite_vtk::write(&a.vtk, &block, &drawn)?;
+        }
         let text = match a.format {
             Format::Json => {
                 let mut doc = serde_json::to_value(&v)?;
@@ -177,6 +196,20 @@ pub fn run(a: Args) -> Result<()> {
         Ok(())
     } else {
         let pts = cloud(&model, &block, &sol)?;
+        let drawn: Vec<_> = sol
+            .modes
+            .iter()
+            .zip(&pts)
+            .map(|(m, p)| crate::cli::finite_vtk::DrawnMode {
+                omega: m.omega,
+                backward_error: m.backward_error,
+                vector: &m.vector,
+                k: Some(p.k),
+                weight: Some(p.weight),
+                branch: None,
+            })
+            .collect();
+        crate::cli::finite_vtk::write(&a.vtk, &block, &drawn)?;
         let text = match a.format {
             Format::Json => {
                 serde_json::to_string_pretty(&serde_json::json!({
