@@ -156,7 +156,8 @@ pub fn validate_periodic(
                 continue;
             }
             required += 1;
-            let tol = 1e-8 * w.norm().max(1e-12);
+            // exact zeros (free modes) within 1e-12, as in the Bloch solver
+            let tol = 1e-8 * w.norm() + 1e-12;
             let hit = projected
                 .iter()
                 .enumerate()
