@@ -129,6 +129,7 @@ fn tiny_scene_writes_every_file_with_units() {
     let mm = s["key_figures"]["worst_bloch_mismatch"].as_f64().unwrap();
     assert!(mm < 1e-8, "finite vs Bloch mismatch {mm}");
     assert_eq!(s["validate"]["pass"], true);
+    assert_eq!(s["validate"]["missing_roots"], 0);
     assert_eq!(s["modes"]["block"]["cells"], serde_json::json!([2, 2, 2]));
     for t in [
         "bloch_s",
@@ -150,7 +151,7 @@ fn tiny_scene_writes_every_file_with_units() {
     assert!(report.contains("worst backward error") && report.contains("modes.csv"));
     // validate.csv: the mismatch column agrees with the summary
     let (h, rows) = csv(&o.join("validate.csv"));
-    let c = col(&h, "relative_mismatch");
+    let c = col(&h, "relative_error");
     let worst = rows
         .iter()
         .map(|r| r[c].parse::<f64>().unwrap())

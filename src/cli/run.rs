@@ -6,9 +6,10 @@
 //! replaces `vtk/` by a rename, tables atomically), so a failure writes nothing.
 
 use crate::cli::bloch_plot;
-use crate::cli::common::ModelArgs;
 use anyhow::{anyhow, bail, Context, Result};
-use grainwave::bloch::{BlochPoint, BlochSolver, Branch, Root, Sweep};
+use grainwave::analysis::projection::ProjectedMode;
+use grainwave::analysis::validate::{project, validate_periodic, Searched, Validation};
+use grainwave::bloch::{BlochSolver, Branch, Root, Sweep};
 use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions, ModeSolution};
 use grainwave::io::atomic::write_atomic;
 use grainwave::io::plot::{Axes, Figure, Series, Style};
@@ -20,7 +21,6 @@ use grainwave::io::vtk::{self, ModeInfo, ModeShape, VtkOptions};
 use grainwave::model::units::khat_from_rk;
 use grainwave::model::{lattice_norm, Scales};
 use num_complex::Complex64 as C64;
-use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::f64::consts::PI;
 use std::io::IsTerminal;
@@ -60,20 +60,6 @@ impl Progress {
         let pb = indicatif::ProgressBar::new_spinner();
         pb.enable_steady_tick(std::time::Duration::from_millis(120));
         pb.set_message(msg);
-        Some(pb)
-    }
-
-    fn bar(&self, len: usize, msg: &str) -> Option<indicatif::ProgressBar> {
-        if !self.on {
-            return None;
-        }
-        let pb = indicatif::ProgressBar::new(len as u64);
-        if let Ok(st) =
-            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed})")
-        {
-            pb.set_style(st.progress_chars("=> "));
-        }
-        pb.set_message(msg.to_string());
         Some(pb)
     }
 }
@@ -232,32 +218,17 @@ fn bloch_request(
     solver: &BlochSolver,
 ) -> Result<(crate::cli::bloch::Request, bool)> {
     let study = scene.bloch.as_ref().expect("bloch study");
-    let mut a = crate::cli::bloch::Args {
-        model: ModelArgs {
-            lattice: None,
-            normals: None,
-            zeta: 0.0,
-            rk: 0.0,
-            rd: 0.0,
-            q: scene.model.q,
-        },
-        k: None,
-        dir: None,
-        khat: None,
-        log: false,
-        path: None,
-        points: 50,
-        all_roots: study.all_roots,
-        format: crate::cli::common::Format::Csv,
-        out: None,
-        plot: None,
-        dense: false,
-        verbose: false,
-    };
+    // `grainwave bloch`'s own flags, parsed by clap, so the request logic is shared exactly
+    #[derive(clap::Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        a: crate::cli::bloch::Args,
+    }
+    let mut argv: Vec<String> = vec!["grainwave-bloch".into()];
     match &study.path {
         BlochPath::Symmetry { names, points } => {
-            a.path = Some(names.join("-"));
-            a.points = *points;
+            argv.push(format!("--path={}", names.join("-")));
+            argv.push(format!("--points={points}"));
         }
         BlochPath::Line {
             direction,
@@ -266,65 +237,25 @@ fn bloch_request(
             count,
             log,
         } => {
-            a.dir = Some(format!(
-                "{},{},{}",
+            argv.push(format!(
+                "--dir={},{},{}",
                 direction[0], direction[1], direction[2]
             ));
-            a.khat = Some(if *count == 1 {
-                format!("{start}")
+            argv.push(if *count == 1 {
+                format!("--khat={start}")
             } else {
-                format!("{start}:{stop}:{count}")
+                format!("--khat={start}:{stop}:{count}")
             });
-            a.log = *log;
-        }
-    }
-    let req = crate::cli::bloch::request(&a, solver).context("[bloch]")?;
-    Ok((req, study.all_roots))
-}
-
-/// One finite mode matched with the nearest Bloch root at the block's allowed k.
-struct Match {
-    omega: C64,
-    k: [f64; 3],
-    branch: Branch,
-    mismatch: f64,
-}
-
-/// Relative distance of two roots; 0 when both are zero roots (|w| below the finite solver's
-/// zero-root tolerance).
-fn mismatch(a: C64, b: C64) -> f64 {
-    let tol = grainwave::finite::eigs::ZERO_ROOT_TOL;
-    let s = a.norm().max(b.norm());
-    if s <= tol {
-        0.0
-    } else {
-        (a - b).norm() / s
-    }
-}
-
-fn nearest(points: &[BlochPoint], w: C64) -> Match {
-    let mut best = Match {
-        omega: C64::new(f64::NAN, f64::NAN),
-        k: [f64::NAN; 3],
-        branch: Branch::LA,
-        mismatch: f64::INFINITY,
-    };
-    for p in points {
-        for m in &p.modes {
-            for r in [m.root, m.partner] {
-                let e = mismatch(w, r.omega);
-                if e < best.mismatch {
-                    best = Match {
-                        omega: r.omega,
-                        k: p.k,
-                        branch: m.branch,
-                        mismatch: e,
-                    };
-                }
+            if *log {
+                argv.push("--log".into());
             }
         }
     }
-    best
+    let a = <Wrap as clap::Parser>::try_parse_from(&argv)
+        .map_err(|e| anyhow!("[bloch]: {e}"))?
+        .a;
+    let req = crate::cli::bloch::request(&a, solver).context("[bloch]")?;
+    Ok((req, study.all_roots))
 }
 
 /// Physical or non-dimensional columns.
@@ -514,7 +445,7 @@ fn bloch_figure(
 
 fn modes_figure(
     sol: &ModeSolution,
-    bloch: Option<&[BlochPoint]>,
+    val: Option<&Validation>,
     title: &str,
     s: Option<&Scales>,
 ) -> Figure {
@@ -522,38 +453,32 @@ fn modes_figure(
         Some(s) => (s.omega(1.0) / (2.0 * PI), s.omega(1.0)),
         None => (1.0, 1.0),
     };
-    let mut series = vec![Series {
-        label: "finite block".into(),
-        x: sol.modes.iter().map(|m| m.omega.re * sx).collect(),
-        y: sol.modes.iter().map(|m| m.omega.im * sy).collect(),
+    let cloud = |label: &str, ws: &[C64], color: &str| Series {
+        label: label.into(),
+        x: ws.iter().map(|w| w.re * sx).collect(),
+        y: ws.iter().map(|w| w.im * sy).collect(),
         style: Style::Markers,
-        color: Some("#1f77b4".into()),
+        color: Some(color.into()),
         alpha: None,
         label_at_end: false,
-    }];
-    if let Some(pts) = bloch {
-        let (lo, hi) = sol
+    };
+    let finite: Vec<C64> = sol.modes.iter().map(|m| m.omega).collect();
+    let mut series = vec![cloud("finite block", &finite, "#1f77b4")];
+    if let Some(v) = val {
+        let matched: Vec<C64> = v
             .modes
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), m| {
-                (a.min(m.omega.re), b.max(m.omega.re))
-            });
-        let pad = 0.1 * (hi - lo).max(0.05 * hi.abs().max(1e-3));
-        let roots: Vec<C64> = pts
-            .iter()
-            .flat_map(|p| p.all_roots())
-            .map(|r| r.omega)
-            .filter(|w| w.re >= lo - pad && w.re <= hi + pad)
+            .map(|m| C64::new(m.bloch_omega[0], m.bloch_omega[1]))
             .collect();
-        series.push(Series {
-            label: "Bloch roots at the allowed k".into(),
-            x: roots.iter().map(|w| w.re * sx).collect(),
-            y: roots.iter().map(|w| w.im * sy).collect(),
-            style: Style::Markers,
-            color: Some("#d62728".into()),
-            alpha: None,
-            label_at_end: false,
-        });
+        series.push(cloud("matched Bloch roots", &matched, "#ff7f0e"));
+        if !v.missing.is_empty() {
+            let miss: Vec<C64> = v
+                .missing
+                .iter()
+                .map(|m| C64::new(m.omega[0], m.omega[1]))
+                .collect();
+            series.push(cloud("missing Bloch roots", &miss, "#d62728"));
+        }
     }
     let (xl, yl) = match s {
         Some(_) => ("f = Re w / 2 pi [Hz]", "decay rate Im w [1/s]"),
@@ -715,7 +640,7 @@ pub fn run(a: Args) -> Result<()> {
 
     // ---- finite modes
     let mut pending_vtk: Option<(Vec<ModeShape>, usize, VtkOptions)> = None;
-    let mut validation: Option<(Vec<Match>, Vec<BlochPoint>)> = None;
+    let mut validation: Option<(Validation, Vec<ProjectedMode>)> = None;
     if let (Some(ms), Some(bs)) = (&scene.modes, &scene.block) {
         let cells = plan.cells.expect("planned cells");
         let t = Instant::now();
@@ -770,59 +695,77 @@ pub fn run(a: Args) -> Result<()> {
             .fold(0.0, f64::max);
         worst_be = worst_be.max(be);
 
-        // validation: Bloch roots at the block's allowed k
+        // validation (issue 4): modes rotated into Bloch waves, matched and counted
         if let Some(v) = &scene.validate {
             let t = Instant::now();
-            let ks = block.allowed_wave_vectors()?;
-            let pb = progress.bar(ks.len(), "Bloch roots at the allowed k");
-            let pts: Vec<BlochPoint> = ks
-                .par_iter()
-                .map(|&k| {
-                    let r = solver.solve(k, None);
-                    if let Some(pb) = &pb {
-                        pb.inc(1);
-                    }
-                    r
-                })
-                .collect::<grainwave::Result<Vec<_>>>()?;
+            let pb = progress.spinner(format!(
+                "validating {} modes against the Bloch roots at the allowed k",
+                sol.modes.len()
+            ));
+            let searched = match ms.window {
+                Some((lo, hi)) => Searched::Window(lo, hi),
+                None => Searched::Target(ms.target),
+            };
+            let val = validate_periodic(&scene.model, &block, &mat, &sol, searched)
+                .map_err(|e| anyhow!("[validate]: {e}"))?;
+            let projected =
+                project(&scene.model, &block, &sol).map_err(|e| anyhow!("[validate]: {e}"))?;
             done(pb);
-            let matches: Vec<Match> = sol.modes.iter().map(|m| nearest(&pts, m.omega)).collect();
-            let worst = matches.iter().map(|m| m.mismatch).fold(0.0, f64::max);
-            let bloch_be = pts
-                .iter()
-                .map(|p| p.max_backward_error())
-                .fold(0.0, f64::max);
-            worst_be = worst_be.max(bloch_be);
+            let nk = block.allowed_wave_vectors()?.len();
             let secs = t.elapsed().as_secs_f64();
             timings.insert("validate_s".into(), json!(secs));
             let mut csv = format!(
-                "index,{},{},{},bloch_branch,relative_mismatch\n",
+                "index,source_mode,{},{},weight,branch,{},relative_error,backward_error\n",
                 units.freq_header(""),
+                units.k_header(""),
                 units.freq_header("bloch_"),
-                units.k_header("bloch_")
             );
-            for (i, (m, x)) in sol.modes.iter().zip(&matches).enumerate() {
+            for (i, m) in val.modes.iter().enumerate() {
                 csv.push_str(&format!(
-                    "{},{},{},{},{},{:.3e}\n",
+                    "{},{},{},{},{:.12},{},{},{:.3e},{:.3e}\n",
                     i,
-                    units.freq(m.omega),
-                    units.freq(x.omega),
-                    units.k(x.k),
-                    x.branch.name(),
-                    x.mismatch
+                    projected.get(i).map_or(i, |p| p.source),
+                    units.freq(C64::new(m.omega[0], m.omega[1])),
+                    units.k(m.k),
+                    m.weight,
+                    m.branch.map_or("", Branch::name),
+                    units.freq(C64::new(m.bloch_omega[0], m.bloch_omega[1])),
+                    m.rel_error,
+                    m.backward_error
                 ));
             }
             files.push(("validate.csv".into(), csv.into_bytes()));
+            let be_rot = val
+                .modes
+                .iter()
+                .map(|m| m.backward_error)
+                .fold(0.0, f64::max);
+            worst_be = worst_be.max(be_rot);
+            let missing: Vec<Value> = val
+                .missing
+                .iter()
+                .take(20)
+                .map(|r| {
+                    let mut x = units.freq_json(C64::new(r.omega[0], r.omega[1]));
+                    x["Rk"] = json!(r.k);
+                    x["branch"] = json!(r.branch.name());
+                    x
+                })
+                .collect();
             summary["validate"] = json!({
-                "method": "nearest-root: each finite mode's w against all 12 Bloch roots at every wave vector the periodic block allows (k = 2 pi (i/(Nx a), j/(Ny a), l/(Nz a))); relative mismatch |w_f - w_b| / max(|w_f|, |w_b|), 0 for zero roots. The projection of modes onto Bloch waves (issue 4) is not used.",
-                "allowed_wave_vectors": ks.len(),
-                "worst_mismatch": worst,
+                "method": "grainwave::analysis::validate::validate_periodic: each degenerate cluster rotated into pure Bloch waves, each mode matched to the Bloch root at its dominant allowed k (relative error |w - w_Bloch| / |w_Bloch|), and every Bloch root inside the searched set required (multiplicities included)",
+                "allowed_wave_vectors": nk,
+                "worst_mismatch": val.max_rel_error,
+                "lowest_weight": val.min_weight,
+                "required_roots": val.required,
+                "missing_roots": val.missing.len(),
+                "missing": missing,
                 "tol": v.tol,
-                "pass": worst <= v.tol,
-                "bloch_worst_backward_error": bloch_be,
+                "pass": val.passes(v.tol),
+                "worst_backward_error_rotated": be_rot,
                 "seconds": secs,
             });
-            validation = Some((matches, pts));
+            validation = Some((val, projected));
         }
 
         // modes tables
@@ -893,7 +836,7 @@ pub fn run(a: Args) -> Result<()> {
             );
             let fig = modes_figure(
                 &sol,
-                validation.as_ref().map(|v| v.1.as_slice()),
+                validation.as_ref().map(|v| &v.0),
                 &title,
                 scales.as_ref(),
             );
@@ -927,20 +870,38 @@ pub fn run(a: Args) -> Result<()> {
             let mut shapes = Vec::new();
             for &i in &idx {
                 let m = &sol.modes[i];
-                let info = ModeInfo {
-                    omega: m.omega,
-                    backward_error: m.backward_error,
-                    k: validation.as_ref().map(|v| v.0[i].k),
-                    weight: None,
-                    branch: validation
-                        .as_ref()
-                        .map(|v| v.0[i].branch.name().to_string()),
-                    index: i,
+                // with [validate]: the rotated (pure Bloch-wave) mode i of validate.csv
+                let rotated = validation
+                    .as_ref()
+                    .and_then(|(v, p)| Some((v.modes.get(i)?, p.get(i)?)));
+                let (info, vector) = match rotated {
+                    Some((c, p)) => (
+                        ModeInfo {
+                            omega: p.omega,
+                            backward_error: c.backward_error,
+                            k: Some(p.k),
+                            weight: Some(p.weight),
+                            branch: c.branch.map(|b| b.name().to_string()),
+                            index: i,
+                        },
+                        &p.vector,
+                    ),
+                    None => (
+                        ModeInfo {
+                            omega: m.omega,
+                            backward_error: m.backward_error,
+                            k: None,
+                            weight: None,
+                            branch: None,
+                            index: i,
+                        },
+                        &m.vector,
+                    ),
                 };
                 let mut s = ModeShape::from_generalised(
                     block.positions().to_vec(),
                     block.radii(),
-                    &m.vector,
+                    vector,
                     info,
                 )?;
                 s.contacts = Some(contacts.clone());
@@ -1141,9 +1102,12 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
     if !s["validate"].is_null() {
         let v = &s["validate"];
         r.push_str(&format!(
-            "validate: worst Bloch mismatch {} over {} allowed k (tol {}): {}\n",
+            "validate: worst Bloch mismatch {} over {} allowed k, {} Bloch roots required, {} missing, lowest weight {} (tol {}): {}\n",
             fmt_opt(&v["worst_mismatch"], 2),
             v["allowed_wave_vectors"],
+            v["required_roots"],
+            v["missing_roots"],
+            v["lowest_weight"].as_f64().map_or("n/a".into(), |w| format!("{w:.12}")),
             fmt_opt(&v["tol"], 0),
             if v["pass"].as_bool() == Some(true) {
                 "pass"
@@ -1234,7 +1198,7 @@ fn describe(f: &str) -> &'static str {
         "modes.csv" => "  (finite-block modes near the target)",
         "modes.json" => "  (the same, with block and solver details)",
         "modes.svg" => "  (finite modes in the complex plane)",
-        "validate.csv" => "  (each finite mode vs the nearest Bloch root)",
+        "validate.csv" => "  (each mode as a Bloch wave: k, weight, branch, Bloch root, error)",
         "summary.json" => "  (everything above, machine-readable)",
         "report.txt" => "  (this report)",
         _ => "",

@@ -1334,7 +1334,7 @@ fn check(ctx: &Ctx, raw: RawScene, default_name: &str) -> Result<Scene, SceneErr
             }
             let tol = match v.tol {
                 Some(x) => ctx.positive("validate", "tol", x)?,
-                None => 1e-6,
+                None => 1e-9,
             };
             Some(ValidateStudy { tol })
         }
