@@ -35,6 +35,8 @@ pub struct Matrices {
     pub k: Vec<f64>,
     /// Values of D on the pattern.
     pub d: Vec<f64>,
+    /// Integer site coordinates of the spheres (units of a/2), for geometric orderings.
+    pub sites: Vec<[i64; 3]>,
 }
 
 /// Adds a G_a^T S G_b block: G = [e I, -N^x] with e = +1 (p side) or -1 (q side).
@@ -120,7 +122,17 @@ impl Matrices {
             row_idx,
             k,
             d,
+            sites: block.sites().to_vec(),
         }
+    }
+
+    /// Neighbour spheres of sphere p (itself included), from the pattern.
+    pub fn sphere_neighbours(&self, p: usize) -> impl Iterator<Item = usize> + '_ {
+        let col = 6 * p;
+        self.row_idx[self.col_ptr[col]..self.col_ptr[col + 1]]
+            .iter()
+            .step_by(6)
+            .map(|r| r / 6)
     }
 
     /// Stored entries of the K/D pattern.

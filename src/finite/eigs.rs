@@ -19,6 +19,7 @@
 
 use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
+use crate::finite::frontal::{FrontalLu, Ordering};
 use crate::qep::shift_invert::{block_krylov_schur, KrylovOptions, KrylovProgress};
 use crate::qep::{lambda_from_omega, omega_from_lambda};
 use faer::linalg::solvers::Solve;
@@ -76,6 +77,52 @@ pub struct ModeOptions {
     pub proportional: Option<f64>,
     /// Largest degenerate cluster the block's symmetry allows (sets the default block size).
     pub max_cluster: usize,
+    /// Sparse factorisation of the shifted matrix.
+    pub factorization: Factorization,
+}
+
+/// Which sparse LU factorises Q(s) (or K - sigma M).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Factorization {
+    /// Multifrontal LU over a nested dissection of the block's contact graph
+    /// ([`crate::finite::frontal`]).
+    #[default]
+    NestedDissection,
+    /// faer's sparse LU (COLAMD column ordering).
+    Colamd,
+}
+
+/// Leaf size (spheres) of the nested dissection.
+const ND_LEAF: usize = 48;
+
+/// A factorised shifted matrix of either kind.
+enum Factor<T: faer::traits::ComplexField> {
+    Frontal(FrontalLu<T>),
+    Faer(faer::sparse::linalg::solvers::Lu<usize, T>),
+}
+
+impl<T: faer::traits::ComplexField + Copy> Factor<T> {
+    fn new(
+        kind: Factorization,
+        mat: &Matrices,
+        a: &faer::sparse::SparseColMat<usize, T>,
+        ord: &mut Option<Ordering>,
+    ) -> Option<Self> {
+        match kind {
+            Factorization::NestedDissection => {
+                let o = ord.get_or_insert_with(|| Ordering::nested_dissection(mat, ND_LEAF));
+                FrontalLu::factor(o, mat, a.val()).ok().map(Factor::Frontal)
+            }
+            Factorization::Colamd => a.sp_lu().ok().map(Factor::Faer),
+        }
+    }
+    fn solve_in_place(&self, x: faer::MatMut<'_, T>) {
+        match self {
+            Factor::Frontal(f) => f.solve_in_place(x),
+            Factor::Faer(f) => f.solve_in_place(x),
+        }
+    }
 }
 
 impl Default for ModeOptions {
@@ -93,6 +140,7 @@ impl Default for ModeOptions {
             general: false,
             proportional: None,
             max_cluster: 16,
+            factorization: Factorization::NestedDissection,
         }
     }
 }
@@ -393,12 +441,13 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         messages.push(m);
     }
     let mut attempt = 0;
+    let mut ord = None;
     let lu = loop {
         let s = lambda_from_omega(w_shift);
         let q = mat.pencil(s);
         let a_norm = s.norm_sqr() * nm + s.norm() * nd + nk;
-        let ok = match q.sp_lu() {
-            Ok(lu) => {
+        let ok = match Factor::new(o.factorization, mat, &q, &mut ord) {
+            Some(lu) => {
                 let rhs = Mat::<c64>::from_fn(n, 1, |i, _| {
                     c64::new(
                         ((i * 7 + 3) % 11) as f64 - 5.0,
@@ -424,7 +473,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     None
                 }
             }
-            Err(_) => None,
+            None => None,
         };
         if let Some(lu) = ok {
             break lu;
@@ -618,10 +667,11 @@ fn solve_proportional(
         messages.push(m);
     }
     let mut attempt = 0;
+    let mut ord = None;
     let lu = loop {
         let a = mat.shifted_stiffness(sigma);
         let a_norm = nk + sigma.abs() * nm;
-        let ok = a.sp_lu().ok().filter(|lu| {
+        let ok = Factor::new(o.factorization, mat, &a, &mut ord).filter(|lu| {
             let rhs = Mat::<f64>::from_fn(n, 1, |i, _| ((i * 7 + 3) % 11) as f64 - 5.0);
             solve_is_sound(
                 |x: &mut Mat<f64>| lu.solve_in_place(x.as_mut()),

@@ -13,5 +13,8 @@ pub mod block;
 pub use assemble::Matrices;
 pub use block::{Block, Boundary, Contact};
 pub mod eigs;
+pub mod frontal;
 
-pub use eigs::{solve_modes, FiniteMode, ModeOptions, ModePath, ModeSolution, Timings};
+pub use eigs::{
+    solve_modes, Factorization, FiniteMode, ModeOptions, ModePath, ModeSolution, Timings,
+};
