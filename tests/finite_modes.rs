@@ -132,12 +132,14 @@ fn periodic_block_clusters_are_complete() {
     let b = Block::uniform(&l, [3, 3, 3], Boundary::Periodic).unwrap();
     let mat = Matrices::assemble(&b, &m);
     let bloch = bloch_union(&b, &m);
-    for (target, nev) in [(1.0, 20), (2.3, 10)] {
+    // block 4 is smaller than the clusters: the verification pass must complete them
+    for (target, nev, block) in [(1.0, 20, None), (2.3, 10, None), (2.3, 10, Some(4))] {
         let want = nearest_with_clusters(&bloch, target, nev);
         let sol = solve_modes(
             &mat,
             &ModeOptions {
                 max_cluster: 48,
+                block,
                 ..opts(target, nev)
             },
             |_| {},

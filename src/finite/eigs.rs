@@ -162,7 +162,10 @@ pub struct FiniteMode {
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct Timings {
     pub factorization: f64,
+    /// The whole Krylov iteration, solves included.
     pub iteration: f64,
+    /// Of the iteration: applications of the shift-inverted operator (solves and products).
+    pub operator: f64,
     pub postprocess: f64,
 }
 
@@ -259,6 +262,20 @@ fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
         || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
 
+/// Size of the largest group of (numerically) equal values.
+fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
+    let mut reps: Vec<(C64, usize)> = Vec::new();
+    for &w in ws {
+        match reps.iter_mut().find(|(r, _)| {
+            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+        }) {
+            Some(e) => e.1 += 1,
+            None => reps.push((w, 1)),
+        }
+    }
+    reps.iter().map(|e| e.1).max().unwrap_or(0)
+}
+
 /// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
 
@@ -290,29 +307,35 @@ pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
         .collect())
 }
 
-/// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X.
+/// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X:
+/// row-parallel over a row-major copy of X, so each stored entry meets all columns at once.
 fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     let n = mat.n;
-    let cols: Vec<Vec<c64>> = (0..x.ncols())
-        .into_par_iter()
-        .map(|j| {
-            let xj = x.col(j);
-            (0..n)
-                .map(|i| {
-                    let mut acc = c64::new(0.0, 0.0);
-                    for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
-                        acc += xj[mat.row_idx[idx]] * val[idx];
-                    }
-                    acc
-                })
-                .collect()
-        })
-        .collect();
-    Mat::from_fn(n, x.ncols(), |i, j| cols[j][i])
+    let r = x.ncols();
+    let mut xt = vec![c64::new(0.0, 0.0); n * r];
+    xt.par_chunks_mut(r).enumerate().for_each(|(i, row)| {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = x[(i, j)];
+        }
+    });
+    let mut yt = vec![c64::new(0.0, 0.0); n * r];
+    yt.par_chunks_mut(r).enumerate().for_each(|(i, acc)| {
+        for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
+            let a = val[idx];
+            let src = &xt[mat.row_idx[idx] * r..mat.row_idx[idx] * r + r];
+            for (o, s) in acc.iter_mut().zip(src) {
+                o.re += a * s.re;
+                o.im += a * s.im;
+            }
+        }
+    });
+    Mat::from_fn(n, r, |i, j| yt[i * r + j])
 }
 
+/// Default block size: the largest cluster the symmetry allows, capped at 24 (larger
+/// clusters are completed by the verification pass of the Krylov iteration).
 fn default_block(o: &ModeOptions) -> usize {
-    o.block.unwrap_or(o.max_cluster.max(8))
+    o.block.unwrap_or(o.max_cluster.clamp(8, 24))
 }
 
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
@@ -384,6 +407,7 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
         timings: Timings {
             factorization: 0.0,
             iteration: it,
+            operator: 0.0,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages: vec![],
@@ -514,7 +538,9 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         ..Default::default()
     };
     let dm: Vec<f64> = mat.mass.clone();
+    let op_time = std::cell::Cell::new(0.0f64);
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let t_op = Instant::now();
         let bb = x.ncols();
         let u = x.subrows(0, n);
         let v = x.subrows(n, n);
@@ -532,6 +558,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                 out[(i + n, j)] = u[(i, j)] + sc * xi;
             }
         }
+        op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };
     let to_omega = |th: c64| {
@@ -542,16 +569,27 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
         required_count(&ws, o)
     };
+    let at_risk = |th: &[c64]| {
+        let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
+        largest_cluster(&ws, o) >= b
+    };
     let mut last = Instant::now();
-    let out = block_krylov_schur(2 * n, op, required, &kopts, |p: &KrylovProgress| {
-        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
-            log(&format!(
-                "restart {}: {}/{} converged, {} applications, subspace {}",
-                p.restart, p.converged, p.wanted, p.applications, p.subspace
-            ));
-            last = Instant::now();
-        }
-    })?;
+    let out = block_krylov_schur(
+        2 * n,
+        op,
+        required,
+        at_risk,
+        &kopts,
+        |p: &KrylovProgress| {
+            if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+                log(&format!(
+                    "restart {}: {}/{} converged, {} applications, subspace {}",
+                    p.restart, p.converged, p.wanted, p.applications, p.subspace
+                ));
+                last = Instant::now();
+            }
+        },
+    )?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
     // modes: drop the guard by re-selecting
@@ -587,6 +625,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         timings: Timings {
             factorization,
             iteration,
+            operator: op_time.get(),
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,
@@ -719,7 +758,9 @@ fn solve_proportional(
         ..Default::default()
     };
     let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
+    let op_time = std::cell::Cell::new(0.0f64);
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let t_op = Instant::now();
         let bb = x.ncols();
         let complex = (0..bb).any(|j| x.col(j).iter().any(|v| v.im != 0.0));
         let w = if complex { 2 * bb } else { bb };
@@ -731,10 +772,12 @@ fn solve_proportional(
             }
         });
         lu.solve_in_place(r.as_mut());
-        Ok(Mat::from_fn(n, bb, |i, j| {
+        let out = Mat::from_fn(n, bb, |i, j| {
             let im = if complex { r[(i, j + bb)] } else { 0.0 };
             c64::new(r[(i, j)] * sqm[i], im * sqm[i])
-        }))
+        });
+        op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
+        Ok(out)
     };
     let mu_from = |th: c64| {
         let mu = sigma + 1.0 / th.re;
@@ -790,8 +833,12 @@ fn solve_proportional(
             .min(th.len().max(1))
             .max(if cnt == th.len() { th.len() + 1 } else { 0 })
     };
+    let at_risk = |th: &[c64]| {
+        let mus: Vec<C64> = th.iter().map(|&t| C64::new(mu_from(t), 0.0)).collect();
+        largest_cluster(&mus, o) >= b
+    };
     let mut last = Instant::now();
-    let out = block_krylov_schur(n, op, required, &kopts, |p: &KrylovProgress| {
+    let out = block_krylov_schur(n, op, required, at_risk, &kopts, |p: &KrylovProgress| {
         if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
             log(&format!(
                 "restart {}: {}/{} converged, {} applications, subspace {}",
@@ -840,6 +887,7 @@ fn solve_proportional(
         timings: Timings {
             factorization,
             iteration,
+            operator: op_time.get(),
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,

@@ -14,7 +14,7 @@
 use crate::finite::assemble::Matrices;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::traits::ComplexField;
-use faer::{Mat, MatMut, MatRef};
+use faer::{Mat, MatMut};
 
 /// Nested-dissection tree over spheres.
 #[derive(Debug, Clone)]
@@ -175,6 +175,25 @@ impl Ordering {
         Self { nodes }
     }
 
+    /// Predicted real floating-point operations of a complex factorisation.
+    pub fn flops(&self) -> f64 {
+        self.nodes
+            .iter()
+            .map(|n| {
+                let (a, b) = (6.0 * n.own.len() as f64, 6.0 * n.bnd.len() as f64);
+                8.0 * (a * a * a / 3.0 + a * a * b + a * b * b)
+            })
+            .sum()
+    }
+
+    /// (own, boundary) sizes in spheres of the fronts, postorder.
+    pub fn front_sizes(&self) -> Vec<(usize, usize)> {
+        self.nodes
+            .iter()
+            .map(|n| (n.own.len(), n.bnd.len()))
+            .collect()
+    }
+
     /// Predicted factor entries (for reports).
     pub fn factor_entries(&self) -> usize {
         self.nodes
@@ -309,28 +328,46 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
     /// Solves A X = B in place (B: n x r).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
-        let gather = |v: &[usize], m: MatRef<'_, T>| -> Mat<T> {
-            Mat::from_fn(6 * v.len(), r, |i, j| m[(6 * v[i / 6] + i % 6, j)])
+        let n = self.n;
+        // row-major work copy: sphere v's 6 rows for all columns are contiguous
+        let mut w: Vec<T> = Vec::with_capacity(n * r);
+        for i in 0..n {
+            for j in 0..r {
+                w.push(rhs[(i, j)]);
+            }
+        }
+        let gather = |v: &[usize], w: &[T]| -> Mat<T> {
+            let mut m = Mat::<T>::zeros(6 * v.len(), r);
+            for (i, &s) in v.iter().enumerate() {
+                let src = &w[6 * s * r..6 * s * r + 6 * r];
+                for k in 0..6 {
+                    for j in 0..r {
+                        m[(6 * i + k, j)] = src[k * r + j];
+                    }
+                }
+            }
+            m
         };
         // forward
         for (nd, num) in self.ord.nodes.iter().zip(&self.nums) {
             let Some(lu) = &num.lu else { continue };
-            let mut z = gather(&nd.own, rhs.as_ref());
+            let mut z = gather(&nd.own, &w);
             lu.solve_in_place(z.as_mut());
             for (i, &v) in nd.own.iter().enumerate() {
+                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
                 for k in 0..6 {
                     for j in 0..r {
-                        rhs[(6 * v + k, j)] = z[(6 * i + k, j)];
+                        dst[k * r + j] = z[(6 * i + k, j)];
                     }
                 }
             }
             if !nd.bnd.is_empty() {
                 let upd = &num.f21 * &z;
                 for (i, &v) in nd.bnd.iter().enumerate() {
+                    let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
                     for k in 0..6 {
                         for j in 0..r {
-                            let val = rhs[(6 * v + k, j)] - upd[(6 * i + k, j)];
-                            rhs[(6 * v + k, j)] = val;
+                            dst[k * r + j] = dst[k * r + j] - upd[(6 * i + k, j)];
                         }
                     }
                 }
@@ -341,15 +378,20 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
             if num.lu.is_none() || nd.bnd.is_empty() {
                 continue;
             }
-            let xb = gather(&nd.bnd, rhs.as_ref());
+            let xb = gather(&nd.bnd, &w);
             let corr = &num.x * &xb;
             for (i, &v) in nd.own.iter().enumerate() {
+                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
                 for k in 0..6 {
                     for j in 0..r {
-                        let val = rhs[(6 * v + k, j)] - corr[(6 * i + k, j)];
-                        rhs[(6 * v + k, j)] = val;
+                        dst[k * r + j] = dst[k * r + j] - corr[(6 * i + k, j)];
                     }
                 }
+            }
+        }
+        for i in 0..n {
+            for j in 0..r {
+                rhs[(i, j)] = w[i * r + j];
             }
         }
     }

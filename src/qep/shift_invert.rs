@@ -108,16 +108,25 @@ fn col_norm(a: MatRef<'_, c64>, j: usize) -> f64 {
         .sqrt()
 }
 
-/// Orthogonalises `w` against `v` (two passes) and returns the coefficients.
+/// Orthogonalises `w` against `v` and returns the coefficients: block classical Gram-Schmidt
+/// with a second pass unless every column kept at least 1/sqrt(2) of its norm (DGKS test).
 fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
     let mut coef = Mat::<c64>::zeros(v.ncols(), w.ncols());
     if v.ncols() == 0 {
         return coef;
     }
-    for _ in 0..2 {
+    let before: Vec<f64> = (0..w.ncols()).map(|j| col_norm(w.as_ref(), j)).collect();
+    for pass in 0..2 {
         let c = v.adjoint() * w.as_ref();
         *w -= v * &c;
         coef += &c;
+        if pass == 0 {
+            let ok = (0..w.ncols())
+                .all(|j| col_norm(w.as_ref(), j) >= std::f64::consts::FRAC_1_SQRT_2 * before[j]);
+            if ok {
+                break;
+            }
+        }
     }
     coef
 }
@@ -191,10 +200,17 @@ fn orthonormalize(
 /// `required(thetas)` receives the current Ritz values sorted by decreasing |theta| and
 /// returns how many leading ones must converge (the caller extends its count to whole
 /// clusters and a guard). It is called after every Rayleigh-Ritz step.
+///
+/// `at_risk(values)` is asked about the converged wanted set; when it says a cluster may be
+/// incomplete (typically: a cluster as large as the block), the converged vectors are locked
+/// and the iteration goes on from a fresh random block orthogonal to them, so that members a
+/// block Krylov space of this size cannot hold are found too. This repeats while it finds
+/// new wanted values (at most 4 times).
 pub fn block_krylov_schur(
     dim: usize,
     mut op: impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
     mut required: impl FnMut(&[c64]) -> usize,
+    mut at_risk: impl FnMut(&[c64]) -> bool,
     opts: &KrylovOptions,
     mut progress: impl FnMut(&KrylovProgress),
 ) -> Result<KrylovOutcome> {
@@ -221,6 +237,9 @@ pub fn block_krylov_schur(
     let mut applications = 0usize;
     let mut block_applications = 0usize;
     let mut restart = 0usize;
+    let mut prof = [0.0f64; 4];
+    let mut verifications = 0usize;
+    let mut verified_take = 0usize;
     loop {
         // expand
         while k < nv && (nv + (nv - k) <= cap || nv == dim) {
@@ -231,7 +250,9 @@ pub fn block_krylov_schur(
             block_applications += 1;
             let scale: Vec<f64> = (0..bb).map(|j| col_norm(w.as_ref(), j)).collect();
             let vv = v.as_ref().subcols(0, nv);
+            let tp = std::time::Instant::now();
             let c = project_out(vv, &mut w);
+            prof[0] += tp.elapsed().as_secs_f64();
             h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
             if nv == dim {
                 k = nv;
@@ -243,7 +264,9 @@ pub fn block_krylov_schur(
             } else {
                 w
             };
+            let tp = std::time::Instant::now();
             let (q, r) = orthonormalize(vv, w, &scale[..add], &mut rng, opts.real_start);
+            prof[1] += tp.elapsed().as_secs_f64();
             v.as_mut().subcols_mut(nv, add).copy_from(&q);
             // R is add x add; coefficients of the (bb - add) dropped columns are lost only when
             // the space is exhausted (then the next step ends the iteration exactly)
@@ -252,6 +275,7 @@ pub fn block_krylov_schur(
             nv += add;
         }
         // Rayleigh-Ritz on H_k
+        let tp = std::time::Instant::now();
         let hk = h.as_ref().submatrix(0, 0, k, k).to_owned();
         let hr = h.as_ref().submatrix(k, 0, nv - k, k).to_owned();
         let (vals, y): (Vec<c64>, Mat<c64>) = if opts.hermitian {
@@ -282,6 +306,7 @@ pub fn block_krylov_schur(
             };
             res[pos] = r / (ny * vals[i].norm().max(f64::MIN_POSITIVE));
         }
+        prof[2] += tp.elapsed().as_secs_f64();
         let want = required(&sorted).max(1);
         let converged = res.iter().take_while(|&&r| r <= opts.tol).count();
         progress(&KrylovProgress {
@@ -292,7 +317,39 @@ pub fn block_krylov_schur(
             subspace: k,
         });
         let done = (converged >= want && want <= k) || nv == k;
+        if done
+            && nv > k
+            && verifications < 4
+            && (verifications == 0 || want.min(k) > verified_take)
+            && at_risk(&sorted[..want.min(k)])
+        {
+            // lock the converged set, continue from a fresh random block
+            verifications += 1;
+            let take = want.min(k);
+            verified_take = take;
+            let bnew = b.min(dim - take);
+            if bnew > 0 && take + 2 * bnew <= cap {
+                let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
+                let z = ysel.qr().compute_thin_Q();
+                let newv = v.as_ref().subcols(0, k) * &z;
+                let hnew = z.adjoint() * &hk * &z;
+                v.as_mut().subcols_mut(0, take).copy_from(&newv);
+                let mut fresh = random_block(dim, bnew, &mut rng, opts.real_start);
+                let scale: Vec<f64> = (0..bnew).map(|j| col_norm(fresh.as_ref(), j)).collect();
+                let locked = v.as_ref().subcols(0, take);
+                project_out(locked, &mut fresh);
+                let (q, _) = orthonormalize(locked, fresh, &scale, &mut rng, opts.real_start);
+                v.as_mut().subcols_mut(take, bnew).copy_from(&q);
+                h.fill(c64::new(0.0, 0.0));
+                h.as_mut().submatrix_mut(0, 0, take, take).copy_from(&hnew);
+                k = take;
+                nv = take + bnew;
+                restart += 1;
+                continue;
+            }
+        }
         if done {
+            let _ = prof; // [orthogonalisation, QR, Rayleigh-Ritz, restart] seconds
             let take = want.min(k);
             let vk = v.as_ref().subcols(0, k);
             let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
@@ -338,6 +395,7 @@ pub fn block_krylov_schur(
             h = h2;
             cap = new_cap;
         }
+        let tp = std::time::Instant::now();
         let keep = (want + b / 2)
             .max((cap - bb) / 2)
             .min(cap.saturating_sub(2 * b).max(want))
@@ -359,5 +417,6 @@ pub fn block_krylov_schur(
             .copy_from(&hrnew);
         k = keep;
         nv = keep + bb;
+        prof[3] += tp.elapsed().as_secs_f64();
     }
 }
