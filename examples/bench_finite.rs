@@ -9,7 +9,8 @@
 //!   cargo run --release --example bench_finite -- --cases periodic:4,periodic:6,free:8
 //!
 //! Output: one table row per case (CSV on stdout): boundary, N, DOF, assembly, factorisation,
-//! iteration (and the part of it spent applying the operator), total seconds, peak MB, worst backward error, modes returned, largest cluster,
+//! iteration (and the parts of it spent applying the operator and orthogonalising), total
+//! seconds, peak MB, worst backward error, modes returned, largest cluster,
 //! operator applications (columns / blocks), restarts, block size.
 
 use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions};
@@ -70,7 +71,7 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
     }
     let largest = counts.values().copied().max().unwrap_or(0);
     println!(
-        "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.0},{:.2e},{},{},{}/{},{},{}",
+        "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.0},{:.2e},{},{},{}/{},{},{}",
         boundary,
         n,
         mat.n,
@@ -78,6 +79,7 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
         sol.timings.factorization,
         sol.timings.iteration + sol.timings.postprocess,
         sol.timings.operator,
+        sol.timings.orthogonalization,
         total,
         vm_hwm_mb(),
         worst,
@@ -125,7 +127,7 @@ fn main() {
         .collect()
     };
     println!(
-        "boundary,N,dof,assembly_s,factor_s,iteration_s,of_which_operator_s,total_s,peak_mb,worst_backward_error,modes,largest_cluster,applications,restarts,block"
+        "boundary,N,dof,assembly_s,factor_s,iteration_s,of_which_operator_s,of_which_orthogonalization_s,total_s,peak_mb,worst_backward_error,modes,largest_cluster,applications,restarts,block"
     );
     let exe = std::env::current_exe().unwrap();
     for (bd, n) in cases {

@@ -166,6 +166,8 @@ pub struct Timings {
     pub iteration: f64,
     /// Of the iteration: applications of the shift-inverted operator (solves and products).
     pub operator: f64,
+    /// Of the iteration: orthogonalisation of the Krylov basis.
+    pub orthogonalization: f64,
     pub postprocess: f64,
 }
 
@@ -408,6 +410,7 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
             factorization: 0.0,
             iteration: it,
             operator: 0.0,
+            orthogonalization: 0.0,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages: vec![],
@@ -626,6 +629,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             factorization,
             iteration,
             operator: op_time.get(),
+            orthogonalization: out.orthogonalization,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,
@@ -888,6 +892,7 @@ fn solve_proportional(
             factorization,
             iteration,
             operator: op_time.get(),
+            orthogonalization: out.orthogonalization,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,

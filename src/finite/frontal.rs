@@ -8,10 +8,13 @@
 //! of one half that touches the other, which for a periodic axis includes the wrap-around
 //! layer), fronts assembled from the 6x6 blocks and the children's update matrices
 //! (extend-add), and a dense LU with partial pivoting inside each front's pivot block
-//! (F11 = P L U; X = F11^-1 F12; update F22 - F21 X). Solves with many right-hand sides run
-//! as dense matrix products per front.
+//! (F11 = P L U; X = F11^-1 F12; update F22 - F21 X). The matrices are symmetric (complex
+//! symmetric for Q(s)), so the update is computed as its lower triangle only and the factor
+//! keeps X alone (F21 F11^-1 = X^T): half the off-diagonal storage of an LU. Solves with many
+//! right-hand sides run as dense matrix products per front.
 
 use crate::finite::assemble::Matrices;
+use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::traits::ComplexField;
 use faer::{Mat, MatMut};
@@ -181,7 +184,7 @@ impl Ordering {
             .iter()
             .map(|n| {
                 let (a, b) = (6.0 * n.own.len() as f64, 6.0 * n.bnd.len() as f64);
-                8.0 * (a * a * a / 3.0 + a * a * b + a * b * b)
+                8.0 * (2.0 * a * a * a / 3.0 + 2.0 * a * a * b + a * b * b)
             })
             .sum()
     }
@@ -200,7 +203,7 @@ impl Ordering {
             .iter()
             .map(|n| {
                 let (a, b) = (6 * n.own.len(), 6 * n.bnd.len());
-                a * a + 2 * a * b
+                a * a + a * b
             })
             .sum()
     }
@@ -208,7 +211,8 @@ impl Ordering {
 
 struct NodeNum<T: ComplexField> {
     lu: Option<PartialPivLu<T>>,
-    f21: Mat<T>,
+    /// X = F11^-1 F12. The matrix is symmetric (complex symmetric, not Hermitian), so
+    /// F21 F11^-1 = X^T and F21 need not be kept.
     x: Mat<T>,
 }
 
@@ -269,10 +273,17 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
                         .flat_map(|&v| (0..6).map(move |k| (v, k)))
                         .map(|(v, k)| 6 * loc[v] + k)
                         .collect();
+                    // the update is symmetric and only its lower triangle was computed
                     for (cj, &gj) in map.iter().enumerate() {
-                        for (ci, &gi) in map.iter().enumerate() {
-                            let v = fm[(gi, gj)] + u[(ci, cj)];
+                        let ucol = u.col_as_slice(cj);
+                        for (ci, &gi) in map.iter().enumerate().skip(cj) {
+                            let uv = ucol[ci];
+                            let v = fm[(gi, gj)] + uv;
                             fm[(gi, gj)] = v;
+                            if ci != cj {
+                                let v = fm[(gj, gi)] + uv;
+                                fm[(gj, gi)] = v;
+                            }
                         }
                     }
                 }
@@ -286,7 +297,6 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
                 updates[i] = Some(fm);
                 nums.push(NodeNum {
                     lu: None,
-                    f21: Mat::zeros(b, 0),
                     x: Mat::zeros(0, b),
                 });
                 continue;
@@ -298,25 +308,24 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
             if b > 0 {
                 lu.solve_in_place(x.as_mut());
             }
-            let f21 = fm.as_ref().submatrix(a, 0, b, a).to_owned();
             if b > 0 {
+                // U = F22 - F21 X, lower triangle only (U is symmetric)
                 let mut u = fm.as_ref().submatrix(a, a, b, b).to_owned();
-                faer::linalg::matmul::matmul(
+                faer::linalg::matmul::triangular::matmul(
                     u.as_mut(),
+                    BlockStructure::TriangularLower,
                     faer::Accum::Add,
-                    f21.as_ref(),
+                    fm.as_ref().submatrix(a, 0, b, a),
+                    BlockStructure::Rectangular,
                     x.as_ref(),
+                    BlockStructure::Rectangular,
                     -T::one_impl(),
                     faer::get_global_parallelism(),
                 );
                 updates[i] = Some(u);
             }
             drop(fm);
-            nums.push(NodeNum {
-                lu: Some(lu),
-                f21,
-                x,
-            });
+            nums.push(NodeNum { lu: Some(lu), x });
         }
         Ok(Self {
             ord: ord.clone(),
@@ -351,7 +360,8 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
         // forward
         for (nd, num) in self.ord.nodes.iter().zip(&self.nums) {
             let Some(lu) = &num.lu else { continue };
-            let mut z = gather(&nd.own, &w);
+            let b1 = gather(&nd.own, &w);
+            let mut z = b1.clone();
             lu.solve_in_place(z.as_mut());
             for (i, &v) in nd.own.iter().enumerate() {
                 let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
@@ -362,7 +372,8 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
                 }
             }
             if !nd.bnd.is_empty() {
-                let upd = &num.f21 * &z;
+                // F21 F11^-1 b1 = X^T b1
+                let upd = num.x.transpose() * &b1;
                 for (i, &v) in nd.bnd.iter().enumerate() {
                     let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
                     for k in 0..6 {

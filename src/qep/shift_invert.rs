@@ -78,6 +78,10 @@ pub struct KrylovOutcome {
     pub restarts: usize,
     pub block: usize,
     pub max_dim: usize,
+    /// Seconds spent orthogonalising new blocks (Gram-Schmidt and QR).
+    pub orthogonalization: f64,
+    /// Seconds spent in Rayleigh-Ritz steps and restarts.
+    pub rayleigh_ritz: f64,
 }
 
 struct Rng(u64);
@@ -349,7 +353,6 @@ pub fn block_krylov_schur(
             }
         }
         if done {
-            let _ = prof; // [orthogonalisation, QR, Rayleigh-Ritz, restart] seconds
             let take = want.min(k);
             let vk = v.as_ref().subcols(0, k);
             let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
@@ -369,6 +372,8 @@ pub fn block_krylov_schur(
                 restarts: restart,
                 block: b,
                 max_dim: cap,
+                orthogonalization: prof[0] + prof[1],
+                rayleigh_ritz: prof[2] + prof[3],
             });
         }
         if restart >= opts.max_restarts {
