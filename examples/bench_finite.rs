@@ -48,7 +48,7 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
         nev: 20,
         tol: 1e-10,
         block,
-        max_cluster: if periodic { 48 } else { 16 },
+        max_cluster: if periodic { 48 } else { 8 },
         proportional: m.law.proportional_factor(),
         ..Default::default()
     };

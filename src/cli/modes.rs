@@ -34,11 +34,11 @@ pub struct Args {
     /// Relative residual tolerance of the iteration.
     #[arg(long, default_value_t = 1e-10)]
     pub tol: f64,
-    /// Krylov block size (default: 48 with a periodic axis, the order of the cubic group,
-    /// else 16). Must be at least the largest degenerate cluster.
+    /// Krylov block size (default: 24 with a periodic axis, 8 for free blocks). Clusters
+    /// as large as the block trigger a verification pass that completes them.
     #[arg(long)]
     pub block: Option<usize>,
-    /// Krylov subspace size (default: max(2 nev + 4 block, 6 block)).
+    /// Krylov subspace size (default: max(2 nev + 4 block, 6 block, 120)).
     #[arg(long)]
     pub max_dim: Option<usize>,
     /// Restarts before giving up.
@@ -183,7 +183,8 @@ pub fn run(a: Args) -> Result<()> {
         dense: a.dense,
         general: a.general,
         proportional: model.law.proportional_factor(),
-        max_cluster: if periodic && cubic { 48 } else { 16 },
+        // a periodic axis: stars of k (up to 48 = |O_h|); free cubes: small irreps
+        max_cluster: if periodic && cubic { 48 } else { 8 },
         ..Default::default()
     };
     let verbose = a.verbose;

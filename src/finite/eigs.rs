@@ -62,9 +62,9 @@ pub struct ModeOptions {
     pub window: Option<(f64, f64)>,
     /// Relative Ritz residual tolerance.
     pub tol: f64,
-    /// Block size (None: 48 when an axis is periodic, the order of the cubic group, else 16).
+    /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: automatic).
+    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120)).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
     /// Relative gap below which two eigenvalues belong to one cluster.
@@ -334,14 +334,14 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     Mat::from_fn(n, r, |i, j| yt[i * r + j])
 }
 
-/// Default block size: the largest cluster the symmetry allows, capped at 24 (larger
+/// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
 /// clusters are completed by the verification pass of the Krylov iteration).
 fn default_block(o: &ModeOptions) -> usize {
-    o.block.unwrap_or(o.max_cluster.clamp(8, 24))
+    o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
-    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b))
+    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b).max(120))
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
