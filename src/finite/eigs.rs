@@ -19,6 +19,7 @@
 
 use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
+use crate::finite::frontal::{FrontalLu, Ordering};
 use crate::qep::shift_invert::{block_krylov_schur, KrylovOptions, KrylovProgress};
 use crate::qep::{lambda_from_omega, omega_from_lambda};
 use faer::linalg::solvers::Solve;
@@ -61,9 +62,9 @@ pub struct ModeOptions {
     pub window: Option<(f64, f64)>,
     /// Relative Ritz residual tolerance.
     pub tol: f64,
-    /// Block size (None: 48 when an axis is periodic, the order of the cubic group, else 16).
+    /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: automatic).
+    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120)).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
     /// Relative gap below which two eigenvalues belong to one cluster.
@@ -76,6 +77,52 @@ pub struct ModeOptions {
     pub proportional: Option<f64>,
     /// Largest degenerate cluster the block's symmetry allows (sets the default block size).
     pub max_cluster: usize,
+    /// Sparse factorisation of the shifted matrix.
+    pub factorization: Factorization,
+}
+
+/// Which sparse LU factorises Q(s) (or K - sigma M).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Factorization {
+    /// Multifrontal LU over a nested dissection of the block's contact graph
+    /// ([`crate::finite::frontal`]).
+    #[default]
+    NestedDissection,
+    /// faer's sparse LU (COLAMD column ordering).
+    Colamd,
+}
+
+/// Leaf size (spheres) of the nested dissection.
+const ND_LEAF: usize = 48;
+
+/// A factorised shifted matrix of either kind.
+enum Factor<T: faer::traits::ComplexField> {
+    Frontal(FrontalLu<T>),
+    Faer(faer::sparse::linalg::solvers::Lu<usize, T>),
+}
+
+impl<T: faer::traits::ComplexField + Copy> Factor<T> {
+    fn new(
+        kind: Factorization,
+        mat: &Matrices,
+        a: &faer::sparse::SparseColMat<usize, T>,
+        ord: &mut Option<Ordering>,
+    ) -> Option<Self> {
+        match kind {
+            Factorization::NestedDissection => {
+                let o = ord.get_or_insert_with(|| Ordering::nested_dissection(mat, ND_LEAF));
+                FrontalLu::factor(o, mat, a.val()).ok().map(Factor::Frontal)
+            }
+            Factorization::Colamd => a.sp_lu().ok().map(Factor::Faer),
+        }
+    }
+    fn solve_in_place(&self, x: faer::MatMut<'_, T>) {
+        match self {
+            Factor::Frontal(f) => f.solve_in_place(x),
+            Factor::Faer(f) => f.solve_in_place(x),
+        }
+    }
 }
 
 impl Default for ModeOptions {
@@ -93,6 +140,7 @@ impl Default for ModeOptions {
             general: false,
             proportional: None,
             max_cluster: 16,
+            factorization: Factorization::NestedDissection,
         }
     }
 }
@@ -114,7 +162,12 @@ pub struct FiniteMode {
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct Timings {
     pub factorization: f64,
+    /// The whole Krylov iteration, solves included.
     pub iteration: f64,
+    /// Of the iteration: applications of the shift-inverted operator (solves and products).
+    pub operator: f64,
+    /// Of the iteration: orthogonalisation of the Krylov basis.
+    pub orthogonalization: f64,
     pub postprocess: f64,
 }
 
@@ -211,6 +264,20 @@ fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
         || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
 
+/// Size of the largest group of (numerically) equal values.
+fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
+    let mut reps: Vec<(C64, usize)> = Vec::new();
+    for &w in ws {
+        match reps.iter_mut().find(|(r, _)| {
+            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+        }) {
+            Some(e) => e.1 += 1,
+            None => reps.push((w, 1)),
+        }
+    }
+    reps.iter().map(|e| e.1).max().unwrap_or(0)
+}
+
 /// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
 
@@ -242,33 +309,39 @@ pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
         .collect())
 }
 
-/// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X.
+/// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X:
+/// row-parallel over a row-major copy of X, so each stored entry meets all columns at once.
 fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     let n = mat.n;
-    let cols: Vec<Vec<c64>> = (0..x.ncols())
-        .into_par_iter()
-        .map(|j| {
-            let xj = x.col(j);
-            (0..n)
-                .map(|i| {
-                    let mut acc = c64::new(0.0, 0.0);
-                    for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
-                        acc += xj[mat.row_idx[idx]] * val[idx];
-                    }
-                    acc
-                })
-                .collect()
-        })
-        .collect();
-    Mat::from_fn(n, x.ncols(), |i, j| cols[j][i])
+    let r = x.ncols();
+    let mut xt = vec![c64::new(0.0, 0.0); n * r];
+    xt.par_chunks_mut(r).enumerate().for_each(|(i, row)| {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = x[(i, j)];
+        }
+    });
+    let mut yt = vec![c64::new(0.0, 0.0); n * r];
+    yt.par_chunks_mut(r).enumerate().for_each(|(i, acc)| {
+        for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
+            let a = val[idx];
+            let src = &xt[mat.row_idx[idx] * r..mat.row_idx[idx] * r + r];
+            for (o, s) in acc.iter_mut().zip(src) {
+                o.re += a * s.re;
+                o.im += a * s.im;
+            }
+        }
+    });
+    Mat::from_fn(n, r, |i, j| yt[i * r + j])
 }
 
+/// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
+/// clusters are completed by the verification pass of the Krylov iteration).
 fn default_block(o: &ModeOptions) -> usize {
-    o.block.unwrap_or(o.max_cluster.max(8))
+    o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
-    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b))
+    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b).max(120))
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
@@ -336,6 +409,8 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
         timings: Timings {
             factorization: 0.0,
             iteration: it,
+            operator: 0.0,
+            orthogonalization: 0.0,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages: vec![],
@@ -393,12 +468,13 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         messages.push(m);
     }
     let mut attempt = 0;
+    let mut ord = None;
     let lu = loop {
         let s = lambda_from_omega(w_shift);
         let q = mat.pencil(s);
         let a_norm = s.norm_sqr() * nm + s.norm() * nd + nk;
-        let ok = match q.sp_lu() {
-            Ok(lu) => {
+        let ok = match Factor::new(o.factorization, mat, &q, &mut ord) {
+            Some(lu) => {
                 let rhs = Mat::<c64>::from_fn(n, 1, |i, _| {
                     c64::new(
                         ((i * 7 + 3) % 11) as f64 - 5.0,
@@ -424,7 +500,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     None
                 }
             }
-            Err(_) => None,
+            None => None,
         };
         if let Some(lu) = ok {
             break lu;
@@ -465,7 +541,9 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         ..Default::default()
     };
     let dm: Vec<f64> = mat.mass.clone();
+    let op_time = std::cell::Cell::new(0.0f64);
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let t_op = Instant::now();
         let bb = x.ncols();
         let u = x.subrows(0, n);
         let v = x.subrows(n, n);
@@ -483,6 +561,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                 out[(i + n, j)] = u[(i, j)] + sc * xi;
             }
         }
+        op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };
     let to_omega = |th: c64| {
@@ -493,16 +572,27 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
         required_count(&ws, o)
     };
+    let at_risk = |th: &[c64]| {
+        let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
+        largest_cluster(&ws, o) >= b
+    };
     let mut last = Instant::now();
-    let out = block_krylov_schur(2 * n, op, required, &kopts, |p: &KrylovProgress| {
-        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
-            log(&format!(
-                "restart {}: {}/{} converged, {} applications, subspace {}",
-                p.restart, p.converged, p.wanted, p.applications, p.subspace
-            ));
-            last = Instant::now();
-        }
-    })?;
+    let out = block_krylov_schur(
+        2 * n,
+        op,
+        required,
+        at_risk,
+        &kopts,
+        |p: &KrylovProgress| {
+            if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+                log(&format!(
+                    "restart {}: {}/{} converged, {} applications, subspace {}",
+                    p.restart, p.converged, p.wanted, p.applications, p.subspace
+                ));
+                last = Instant::now();
+            }
+        },
+    )?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
     // modes: drop the guard by re-selecting
@@ -538,6 +628,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         timings: Timings {
             factorization,
             iteration,
+            operator: op_time.get(),
+            orthogonalization: out.orthogonalization,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,
@@ -618,10 +710,11 @@ fn solve_proportional(
         messages.push(m);
     }
     let mut attempt = 0;
+    let mut ord = None;
     let lu = loop {
         let a = mat.shifted_stiffness(sigma);
         let a_norm = nk + sigma.abs() * nm;
-        let ok = a.sp_lu().ok().filter(|lu| {
+        let ok = Factor::new(o.factorization, mat, &a, &mut ord).filter(|lu| {
             let rhs = Mat::<f64>::from_fn(n, 1, |i, _| ((i * 7 + 3) % 11) as f64 - 5.0);
             solve_is_sound(
                 |x: &mut Mat<f64>| lu.solve_in_place(x.as_mut()),
@@ -669,7 +762,9 @@ fn solve_proportional(
         ..Default::default()
     };
     let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
+    let op_time = std::cell::Cell::new(0.0f64);
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        let t_op = Instant::now();
         let bb = x.ncols();
         let complex = (0..bb).any(|j| x.col(j).iter().any(|v| v.im != 0.0));
         let w = if complex { 2 * bb } else { bb };
@@ -681,10 +776,12 @@ fn solve_proportional(
             }
         });
         lu.solve_in_place(r.as_mut());
-        Ok(Mat::from_fn(n, bb, |i, j| {
+        let out = Mat::from_fn(n, bb, |i, j| {
             let im = if complex { r[(i, j + bb)] } else { 0.0 };
             c64::new(r[(i, j)] * sqm[i], im * sqm[i])
-        }))
+        });
+        op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
+        Ok(out)
     };
     let mu_from = |th: c64| {
         let mu = sigma + 1.0 / th.re;
@@ -740,8 +837,12 @@ fn solve_proportional(
             .min(th.len().max(1))
             .max(if cnt == th.len() { th.len() + 1 } else { 0 })
     };
+    let at_risk = |th: &[c64]| {
+        let mus: Vec<C64> = th.iter().map(|&t| C64::new(mu_from(t), 0.0)).collect();
+        largest_cluster(&mus, o) >= b
+    };
     let mut last = Instant::now();
-    let out = block_krylov_schur(n, op, required, &kopts, |p: &KrylovProgress| {
+    let out = block_krylov_schur(n, op, required, at_risk, &kopts, |p: &KrylovProgress| {
         if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
             log(&format!(
                 "restart {}: {}/{} converged, {} applications, subspace {}",
@@ -790,6 +891,8 @@ fn solve_proportional(
         timings: Timings {
             factorization,
             iteration,
+            operator: op_time.get(),
+            orthogonalization: out.orthogonalization,
             postprocess: t.elapsed().as_secs_f64(),
         },
         messages,
