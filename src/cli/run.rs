@@ -158,17 +158,19 @@ fn plan(scene: &Scene) -> Result<Plan> {
                 }
             }
         }
+        // the finite solver's defaults (finite::eigs): block = max_cluster in [4, 24],
+        // subspace max(2 nev + 4 block, 6 block, 120)
         let periodic = b.boundary.contains(&Boundary::Periodic);
-        let bs = if periodic { 48 } else { 16 };
+        let bs = max_cluster(periodic).clamp(4, 24);
         let nev = if m.window.is_some() { 20 } else { m.nev };
-        let basis = (2 * nev + 4 * bs).max(6 * bs);
+        let basis = (2 * nev + 4 * bs).max(6 * bs).max(120);
         let est = estimate_memory(&scene.model.lattice, c, b.boundary, basis, m.dense);
         if let Some(avail) = available_memory() {
             if est.bytes > avail {
                 bail!(
                     "[block] cells = {:?}: the finite block ({} spheres, {} DOF, ~{} contacts) \
                      needs about {} by the estimate (K/D: 2 x 24 B x nnz {} with nnz = 36 \
-                     (spheres + 2 contacts); LU: 24 B x 150 n^(4/3) = {:.3e} entries; Krylov basis: \
+                     (spheres + 2 contacts); LU: 24 B x 80 n^(4/3) = {:.3e} entries; Krylov basis: \
                      {} x 2n complex{}), more than the {} this machine has available \
                      (MemAvailable); refused before assembly. Use fewer cells.",
                     c,
@@ -202,8 +204,20 @@ fn plan(scene: &Scene) -> Result<Plan> {
     })
 }
 
+/// Largest degenerate cluster the block's symmetry allows, as `grainwave modes` sets it: a
+/// periodic axis gives stars of k (up to 48 = |O_h|), free cubes small irreps.
+fn max_cluster(periodic: bool) -> usize {
+    if periodic {
+        48
+    } else {
+        8
+    }
+}
+
 fn human_bytes(b: f64) -> String {
-    if b >= 1e9 {
+    if b >= 1e12 {
+        format!("{:.1} TB", b / 1e12)
+    } else if b >= 1e9 {
         format!("{:.1} GB", b / 1e9)
     } else if b >= 1e6 {
         format!("{:.1} MB", b / 1e6)
@@ -670,7 +684,7 @@ pub fn run(a: Args) -> Result<()> {
             tol: ms.tol,
             dense: ms.dense,
             proportional: scene.model.law.proportional_factor(),
-            max_cluster: if periodic { 48 } else { 16 },
+            max_cluster: max_cluster(periodic),
             ..Default::default()
         };
         let pb = progress.spinner(format!("{} DOF: factorising", mat.n));

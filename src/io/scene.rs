@@ -1497,7 +1497,7 @@ pub struct MemoryEstimate {
     pub dof: usize,
     /// Stored entries of the shared K/D pattern: 36 (spheres + 2 contacts).
     pub nnz: usize,
-    /// Estimated entries of the sparse LU factors with their workspace: 150 n^(4/3).
+    /// Estimated entries of the sparse LU factors with their workspace: 80 n^(4/3).
     pub lu_nnz: f64,
     /// Krylov basis columns (2n complex each for the QEP linearisation).
     pub basis_columns: usize,
@@ -1507,17 +1507,19 @@ pub struct MemoryEstimate {
 /// Estimates the memory of assembling and solving a block of S spheres with C contacts and
 /// n = 6 S degrees of freedom, in bytes:
 ///
-/// bytes = 48 nnz + 24 c_LU n^(4/3) + 32 n b (+ 64 (2n)^2 on the dense path)
+/// bytes = 8 MB + 48 nnz + 24 c_LU n^(4/3) + 32 n b (+ 64 (2n)^2 on the dense path)
 ///
 /// - K/D pattern: nnz = 36 (S + 2 C) entries of 8-byte K, D and row index, doubled during
 ///   assembly (48 bytes per entry);
-/// - sparse LU of the complex n x n Q(s): fill of a 3-D graph grows as n^(4/3) (nested
-///   dissection: the top separator of a cube of S spheres has ~S^(2/3) of them); the constant
-///   c_LU = 150 entries (16-byte value + 8-byte index) includes faer's workspace and is
-///   calibrated on the peak resident memory of `grainwave modes` for periodic FCC blocks of
-///   4^3 and 6^3 cells (84 MB and 386 MB measured; 84 MB and 390 MB estimated);
+/// - sparse LU of the complex n x n Q(s): the fill of a 3-D graph under nested dissection
+///   grows as n^(4/3) (the top separator of a cube of S spheres has ~S^(2/3) of them); the
+///   constant c_LU = [`LU_FILL`] entries (16-byte value + 8-byte index) includes the
+///   factorisation's workspace and is calibrated on the peak resident memory of
+///   `grainwave modes` (multifrontal LU, nev 20) for periodic FCC blocks of 4^3, 6^3 and 8^3
+///   cells: 52, 195 and 494 MB measured; 55, 224 and 655 MB estimated (on the safe side);
 /// - Krylov basis: b columns of 2n complex numbers (b = `basis`);
-/// - dense path: four (2n)^2 complex companion matrices.
+/// - dense path: four (2n)^2 complex companion matrices;
+/// - 8 MB for the program itself.
 pub fn estimate_memory(
     lattice: &Lattice,
     cells: [usize; 3],
@@ -1537,7 +1539,7 @@ pub fn estimate_memory(
     let n = 6.0 * s;
     let nnz = 36.0 * (s + 2.0 * c);
     let lu_nnz = LU_FILL * n.powf(4.0 / 3.0);
-    let mut bytes = nnz * 24.0 * 2.0 + lu_nnz * 24.0 + basis as f64 * 2.0 * n * 16.0;
+    let mut bytes = 8e6 + nnz * 24.0 * 2.0 + lu_nnz * 24.0 + basis as f64 * 2.0 * n * 16.0;
     if dense {
         bytes += 4.0 * (2.0 * n) * (2.0 * n) * 16.0;
     }
@@ -1553,7 +1555,7 @@ pub fn estimate_memory(
 }
 
 /// c_LU of [`estimate_memory`]: LU entries (with workspace) per n^(4/3).
-pub const LU_FILL: f64 = 150.0;
+pub const LU_FILL: f64 = 80.0;
 
 /// MemAvailable of /proc/meminfo, bytes (None where it cannot be read).
 pub fn available_memory() -> Option<f64> {
