@@ -360,3 +360,25 @@ fn bundled_scenes_run() {
     let (h, _) = csv(&out.join("glass_beads/modes.csv"));
     assert!(h.contains(&"f_Hz".into()) && h.contains(&"decay_rate_per_s".into()));
 }
+
+#[test]
+fn a_rerun_removes_the_files_it_no_longer_writes() {
+    let d = scratch("rerun");
+    let out = d.join("out");
+    let scene = write_scene(&d, "tiny.toml", TINY);
+    assert_eq!(run_scene(&scene, &out).0, 0);
+    let o = out.join("tiny");
+    assert!(o.join("vtk/modes.pvd").is_file() && o.join("modes.csv").is_file());
+    std::fs::write(o.join("notes_of_mine.txt"), "keep me").unwrap();
+    let bloch_only =
+        "name = \"tiny\"\n[model]\nlattice = \"sc\"\n[bloch]\npath = \"G-X\"\npoints = 2\n";
+    write_scene(&d, "tiny.toml", bloch_only);
+    assert_eq!(run_scene(&scene, &out).0, 0);
+    assert!(!o.join("modes.csv").exists() && !o.join("vtk").exists());
+    assert!(!o.join("bloch.svg").exists(), "no [plots] now");
+    assert!(o.join("bloch.csv").is_file());
+    assert!(
+        o.join("notes_of_mine.txt").is_file(),
+        "unlisted files are left alone"
+    );
+}

@@ -935,6 +935,7 @@ pub fn run(a: Args) -> Result<()> {
 
     // ---- write: VTK (staged), tables, then summary and report
     let t_write = Instant::now();
+    let previous = previous_files(&out_dir);
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let mut names: Vec<String> = files.iter().map(|f| f.0.clone()).collect();
     if let Some((shapes, frames, opts)) = &pending_vtk {
@@ -991,10 +992,41 @@ pub fn run(a: Args) -> Result<()> {
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
     )?;
     write_atomic(&out_dir.join("report.txt"), report.as_bytes())?;
+    // files an earlier run of this scene wrote (listed in its summary) that this run did not
+    for f in previous.iter().filter(|f| !names.contains(f)) {
+        let _ = std::fs::remove_file(out_dir.join(f));
+    }
+    if !names.iter().any(|n| n.starts_with("vtk/")) {
+        let _ = std::fs::remove_dir(out_dir.join("vtk")); // only if now empty
+    }
     if !a.quiet {
         print!("{report}");
     }
     Ok(())
+}
+
+/// The files listed in an earlier `summary.json` of this output folder (plain relative paths
+/// only), so that a rerun can remove those it no longer writes.
+fn previous_files(out_dir: &Path) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(out_dir.join("summary.json")) else {
+        return Vec::new();
+    };
+    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+        return Vec::new();
+    };
+    v["files"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f.as_str())
+        .filter(|f| {
+            let p = Path::new(f);
+            p.is_relative()
+                && p.components()
+                    .all(|c| matches!(c, std::path::Component::Normal(_)))
+        })
+        .map(String::from)
+        .collect()
 }
 
 fn model_json(scene: &Scene) -> Value {
