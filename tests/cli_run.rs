@@ -382,3 +382,28 @@ fn a_rerun_removes_the_files_it_no_longer_writes() {
         "unlisted files are left alone"
     );
 }
+
+#[test]
+fn bloch_point_vtk_needs_no_finite_block() {
+    let d = scratch("blochvtk");
+    let text =
+        "[model]\nlattice = \"bcc\"\n[vtk]\nbloch_points = [\"H\", \"P\"]\nbloch_cells = 2\n";
+    let scene = write_scene(&d, "bv.toml", text);
+    let (code, _, err) = run_scene(&scene, &d.join("out"));
+    assert_eq!(code, 0, "{err}");
+    let o = d.join("out/bv");
+    for p in ["H", "P"] {
+        assert!(o.join(format!("vtk/bloch_{p}/modes.pvd")).is_file());
+        for b in 0..6 {
+            assert!(o.join(format!("vtk/bloch_{p}/mode_{b:04}.vtp")).is_file());
+        }
+    }
+    let s = summary(&o);
+    assert!(s["modes"].is_null());
+    assert!(s["skipped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|v| v["what"] == "finite block"));
+    assert_eq!(s["vtk"]["files"], 14);
+}

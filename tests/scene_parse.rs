@@ -74,6 +74,8 @@ tol = 1e-5
 
 [vtk]
 modes = [0, 2]
+bloch_points = ["H", "N"]
+bloch_cells = [2, 2, 3]
 contacts = false
 encoding = "base64"
 phase_frames = 6
@@ -119,7 +121,9 @@ fn every_key_parses() {
     );
     assert_eq!(s.validate.unwrap().tol, 1e-5);
     let v = s.vtk.unwrap();
-    assert_eq!(v.modes, VtkSelection::Indices(vec![0, 2]));
+    assert_eq!(v.modes, Some(VtkSelection::Indices(vec![0, 2])));
+    assert_eq!(v.bloch_points, vec!["H".to_string(), "N".to_string()]);
+    assert_eq!(v.bloch_cells, [2, 2, 3]);
     assert!(!v.contacts);
     assert_eq!(v.encoding, Encoding::Base64);
     assert_eq!(v.phase_frames, 6);
@@ -162,7 +166,7 @@ fn defaults_and_name_from_stem() {
     assert_eq!(m.target, 1.0);
     let p = s.plots.unwrap();
     assert!(p.bloch && p.modes);
-    assert_eq!(s.vtk.unwrap().modes, VtkSelection::First(4));
+    assert_eq!(s.vtk.unwrap().modes, Some(VtkSelection::First(4)));
 }
 
 #[test]
@@ -456,6 +460,24 @@ fn missing_requirements_are_named() {
     assert!(m.contains("[modes]") && m.contains("[block]"), "{m}");
     let m = err("[model]\n[block]\ncells = 1\n[vtk]\n").to_string();
     assert!(m.contains("[vtk]") && m.contains("[modes]"), "{m}");
+    assert_err(
+        "[model]\n[vtk]\nbloch_points = [\"X\"]\nmodes = 2\n",
+        "modes",
+        Some(4),
+    );
+    assert_err(
+        "[model]\n[vtk]\nbloch_points = [\"Q\"]\n",
+        "bloch_points",
+        Some(3),
+    );
+    assert_err(
+        "[model]\n[vtk]\nbloch_points = [\"X\"]\nbloch_cells = 0\n",
+        "bloch_cells",
+        Some(4),
+    );
+    let s = parse("[model]\n[vtk]\nbloch_points = [\"X\", \"L\"]\n").unwrap();
+    let v = s.vtk.unwrap();
+    assert_eq!((v.modes, v.bloch_cells), (None, [4, 4, 4]));
     let m =
         err("[model]\n[block]\ncells = 1\nboundary = \"free\"\n[modes]\ntarget = 1\n[validate]\n")
             .to_string();

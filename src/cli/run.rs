@@ -101,8 +101,10 @@ fn plan(scene: &Scene) -> Result<Plan> {
     if scene.validate.is_none() {
         skipped.push(skip("validation", "no [validate] study"));
     }
-    if scene.vtk.is_none() {
-        skipped.push(skip("vtk", "no [vtk] study: no mode shapes are written"));
+    if scene.vtk.as_ref().is_none_or(|v| v.modes.is_none()) {
+        if scene.vtk.is_none() {
+            skipped.push(skip("vtk", "no [vtk] study: no mode shapes are written"));
+        }
         if scene.modes.is_some() {
             notes.push(
                 "finite eigenvectors: the solver computes them with the eigenvalues (each mode's \
@@ -526,7 +528,7 @@ fn drawable_contacts(block: &Block) -> Vec<vtk::Contact> {
 /// Writes the VTK files into a staging folder, then swaps it in as `vtk/`.
 fn write_vtk_dir(
     out_dir: &Path,
-    shapes: &[ModeShape],
+    groups: &[(String, Vec<ModeShape>)],
     frames: usize,
     opts: &VtkOptions,
 ) -> Result<(Vec<String>, u64)> {
@@ -536,22 +538,33 @@ fn write_vtk_dir(
     std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
     let result = (|| -> Result<(Vec<String>, u64)> {
         let mut names = Vec::new();
-        let w = vtk::write_modes(&staging, shapes, opts)?;
-        let mut bytes = w.bytes;
-        let rel = |p: &Path| {
-            format!(
-                "vtk/{}",
-                p.file_name().unwrap_or_default().to_string_lossy()
-            )
-        };
-        names.push(rel(&w.collection));
-        names.extend(w.pieces.iter().map(|p| rel(p)));
-        if frames > 0 {
-            for s in shapes {
-                let w = vtk::write_phase_series(&staging, s, frames, true, opts)?;
-                bytes += w.bytes;
-                names.push(rel(&w.collection));
-                names.extend(w.pieces.iter().map(|p| rel(p)));
+        let mut bytes = 0;
+        for (sub, shapes) in groups {
+            let dir = if sub.is_empty() {
+                staging.clone()
+            } else {
+                staging.join(sub)
+            };
+            std::fs::create_dir_all(&dir)?;
+            let rel = |p: &Path| {
+                let f = p.file_name().unwrap_or_default().to_string_lossy();
+                if sub.is_empty() {
+                    format!("vtk/{f}")
+                } else {
+                    format!("vtk/{sub}/{f}")
+                }
+            };
+            let w = vtk::write_modes(&dir, shapes, opts)?;
+            bytes += w.bytes;
+            names.push(rel(&w.collection));
+            names.extend(w.pieces.iter().map(|p| rel(p)));
+            if frames > 0 {
+                for s in shapes {
+                    let w = vtk::write_phase_series(&dir, s, frames, true, opts)?;
+                    bytes += w.bytes;
+                    names.push(rel(&w.collection));
+                    names.extend(w.pieces.iter().map(|p| rel(p)));
+                }
             }
         }
         Ok((names, bytes))
@@ -653,7 +666,7 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     // ---- finite modes
-    let mut pending_vtk: Option<(Vec<ModeShape>, usize, VtkOptions)> = None;
+    let mut vtk_groups: Vec<(String, Vec<ModeShape>)> = Vec::new();
     let mut validation: Option<(Validation, Vec<ProjectedMode>)> = None;
     if let (Some(ms), Some(bs)) = (&scene.modes, &scene.block) {
         let cells = plan.cells.expect("planned cells");
@@ -866,8 +879,8 @@ pub fn run(a: Args) -> Result<()> {
         });
 
         // VTK shapes (computed now, written with the rest)
-        if let Some(v) = &scene.vtk {
-            let idx: Vec<usize> = match &v.modes {
+        if let Some(sel) = scene.vtk.as_ref().and_then(|v| v.modes.as_ref()) {
+            let idx: Vec<usize> = match sel {
                 VtkSelection::First(n) => (0..(*n).min(sol.modes.len())).collect(),
                 VtkSelection::Indices(ix) => {
                     if let Some(bad) = ix.iter().find(|&&i| i >= sol.modes.len()) {
@@ -922,14 +935,34 @@ pub fn run(a: Args) -> Result<()> {
                 shapes.push(s);
             }
             summary["vtk_shapes"] = json!(idx);
-            pending_vtk = Some((
-                shapes,
-                v.phase_frames,
-                VtkOptions {
-                    encoding: v.encoding,
-                    contacts: v.contacts,
-                },
-            ));
+            vtk_groups.push((String::new(), shapes));
+        }
+    }
+
+    // ---- Bloch mode shapes at named points (VTK)
+    if let Some(v) = &scene.vtk {
+        for name in &v.bloch_points {
+            let sp = scene.model.lattice.symmetry_point(name)?;
+            let p = solver.solve(sp.rk, None)?;
+            let mut shapes = Vec::new();
+            for (i, m) in p.modes.iter().enumerate() {
+                let info = ModeInfo {
+                    omega: m.root.omega,
+                    backward_error: m.root.backward_error,
+                    k: Some(p.k),
+                    weight: Some(1.0),
+                    branch: Some(m.branch.name().to_string()),
+                    index: i,
+                };
+                shapes.push(vtk::bloch_mode_shape(
+                    &scene.model.lattice,
+                    p.k,
+                    m.root.vector,
+                    v.bloch_cells,
+                    info,
+                )?);
+            }
+            vtk_groups.push((format!("bloch_{}", sp.name), shapes));
         }
     }
 
@@ -938,15 +971,26 @@ pub fn run(a: Args) -> Result<()> {
     let previous = previous_files(&out_dir);
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let mut names: Vec<String> = files.iter().map(|f| f.0.clone()).collect();
-    if let Some((shapes, frames, opts)) = &pending_vtk {
-        let pb = progress.spinner(format!("writing VTK for {} modes", shapes.len()));
-        let (vtk_names, bytes) = write_vtk_dir(&out_dir, shapes, *frames, opts)?;
+    if let (Some(v), false) = (&scene.vtk, vtk_groups.is_empty()) {
+        let opts = VtkOptions {
+            encoding: v.encoding,
+            contacts: v.contacts,
+        };
+        let count: usize = vtk_groups.iter().map(|g| g.1.len()).sum();
+        let pb = progress.spinner(format!("writing VTK for {count} modes"));
+        let (vtk_names, bytes) = write_vtk_dir(&out_dir, &vtk_groups, v.phase_frames, &opts)?;
         done(pb);
+        let bloch_dirs: Vec<String> = vtk_groups
+            .iter()
+            .filter(|g| !g.0.is_empty())
+            .map(|g| format!("vtk/{}/modes.pvd", g.0))
+            .collect();
         summary["vtk"] = json!({
             "modes": summary["vtk_shapes"].clone(),
+            "bloch_collections": bloch_dirs,
             "files": vtk_names.len(),
             "bytes": bytes,
-            "collection": "vtk/modes.pvd",
+            "collection": if v.modes.is_some() { json!("vtk/modes.pvd") } else { Value::Null },
             "units": "lengths in particle radii R, omega non-dimensional what (see docs/paraview.md)",
         });
         names.extend(vtk_names);
@@ -1214,8 +1258,14 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
         r.push_str(&format!("  {f}{}\n", describe(f)));
     }
     if vtk_count > 0 {
+        let cols: Vec<&&str> = files.iter().filter(|f| f.ends_with("/modes.pvd")).collect();
+        for c in &cols {
+            r.push_str(&format!(
+                "  {c}  (mode shapes for ParaView, see docs/paraview.md)\n"
+            ));
+        }
         r.push_str(&format!(
-            "  vtk/modes.pvd  ({vtk_count} VTK files: mode shapes for ParaView, see docs/paraview.md)\n"
+            "  ({vtk_count} VTK files in vtk/ in all, listed in summary.json)\n"
         ));
     }
     r

@@ -158,6 +158,8 @@ struct RawValidate {
 #[serde(deny_unknown_fields)]
 struct RawVtk {
     modes: Option<toml::Value>,
+    bloch_points: Option<Vec<String>>,
+    bloch_cells: Option<toml::Value>,
     contacts: Option<bool>,
     encoding: Option<String>,
     phase_frames: Option<i64>,
@@ -320,7 +322,11 @@ pub enum VtkSelection {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VtkStudy {
-    pub modes: VtkSelection,
+    /// Finite modes to draw (None without a [modes] study).
+    pub modes: Option<VtkSelection>,
+    /// Named symmetry points whose six Bloch modes are drawn on a block of `bloch_cells`.
+    pub bloch_points: Vec<String>,
+    pub bloch_cells: [usize; 3],
     pub contacts: bool,
     pub encoding: Encoding,
     pub phase_frames: usize,
@@ -1345,16 +1351,36 @@ fn check(ctx: &Ctx, raw: RawScene, default_name: &str) -> Result<Scene, SceneErr
         None => None,
         Some(v) => {
             let t = "vtk";
-            if modes.is_none() {
+            let bloch_points = v.bloch_points.clone().unwrap_or_default();
+            for n in &bloch_points {
+                if model.lattice.cubic_cell_edge().is_none() {
+                    return Err(ctx.err(t, "bloch_points", "need a named lattice (fcc, bcc, sc)"));
+                }
+                model
+                    .lattice
+                    .symmetry_point(n)
+                    .map_err(|e| ctx.err(t, "bloch_points", e.to_string()))?;
+            }
+            if v.bloch_points.is_some() && bloch_points.is_empty() {
+                return Err(ctx.err(t, "bloch_points", "the list is empty"));
+            }
+            if modes.is_none() && bloch_points.is_empty() {
                 return Err(needs(
                     "vtk",
-                    "writes finite mode shapes: it needs a [modes] study",
+                    "writes finite mode shapes (needs a [modes] study) or Bloch modes at \
+                     `bloch_points`: give one of them",
                 ));
+            }
+            if modes.is_none() && v.modes.is_some() {
+                return Err(ctx.err(t, "modes", "selects finite modes: it needs a [modes] study"));
             }
             let bad = || ctx.err(t, "modes", "expected a count N or a list of mode indices");
             let sel = match &v.modes {
-                None => VtkSelection::First(4),
-                Some(toml::Value::Integer(n)) => VtkSelection::First(ctx.count(t, "modes", *n, 1)?),
+                None if modes.is_none() => None,
+                None => Some(VtkSelection::First(4)),
+                Some(toml::Value::Integer(n)) => {
+                    Some(VtkSelection::First(ctx.count(t, "modes", *n, 1)?))
+                }
                 Some(toml::Value::Array(a)) => {
                     let mut idx = Vec::new();
                     for x in a {
@@ -1364,9 +1390,30 @@ fn check(ctx: &Ctx, raw: RawScene, default_name: &str) -> Result<Scene, SceneErr
                     if idx.is_empty() {
                         return Err(ctx.err(t, "modes", "the list is empty"));
                     }
-                    VtkSelection::Indices(idx)
+                    Some(VtkSelection::Indices(idx))
                 }
                 Some(_) => return Err(bad()),
+            };
+            let bad_cells = || {
+                ctx.err(
+                    t,
+                    "bloch_cells",
+                    "expected N or [NX, NY, NZ] with whole numbers from 1 to 100",
+                )
+            };
+            let cell = |v: &toml::Value| -> Result<usize, SceneError> {
+                match v.as_integer() {
+                    Some(n) if (1..=100).contains(&n) => Ok(n as usize),
+                    _ => Err(bad_cells()),
+                }
+            };
+            let bloch_cells = match &v.bloch_cells {
+                None => [4, 4, 4],
+                Some(x @ toml::Value::Integer(_)) => [cell(x)?; 3],
+                Some(toml::Value::Array(a)) if a.len() == 3 => {
+                    [cell(&a[0])?, cell(&a[1])?, cell(&a[2])?]
+                }
+                Some(_) => return Err(bad_cells()),
             };
             let encoding = match v.encoding.as_deref() {
                 None => Encoding::Raw,
@@ -1380,6 +1427,8 @@ fn check(ctx: &Ctx, raw: RawScene, default_name: &str) -> Result<Scene, SceneErr
             };
             Some(VtkStudy {
                 modes: sel,
+                bloch_points,
+                bloch_cells,
                 contacts: v.contacts.unwrap_or(true),
                 encoding,
                 phase_frames,
