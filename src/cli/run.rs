@@ -500,11 +500,33 @@ fn modes_figure(
         Some(_) => ("f = Re w / 2 pi [Hz]", "decay rate Im w [1/s]"),
         None => ("Re what = Re w sqrt(m/kn)", "Im what = Im w sqrt(m/kn)"),
     };
+    // pad the limits: markers on the frame are hard to see
+    let lim = |vals: Vec<f64>| -> Option<(f64, f64)> {
+        let (lo, hi) = vals
+            .into_iter()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        if !lo.is_finite() {
+            return None;
+        }
+        let pad = if hi > lo {
+            0.08 * (hi - lo)
+        } else {
+            0.05 * lo.abs().max(1e-300)
+        };
+        Some((lo - pad, hi + pad))
+    };
+    let xlim = lim(series.iter().flat_map(|s| s.x.clone()).collect());
+    let ylim = lim(series.iter().flat_map(|s| s.y.clone()).collect());
     let ax = Axes {
         title: "finite-block modes (complex frequencies)".into(),
         xlabel: xl.into(),
         ylabel: yl.into(),
         series,
+        xlim,
+        ylim,
         ..Default::default()
     };
     Figure::new(title, 1, 1, vec![ax])
