@@ -304,3 +304,54 @@ fn sweep_from_gamma_keeps_la_above_ta() {
         }
     }
 }
+
+/// On a path through symmetry points (G-X-W-L-G-K), labels are followed per straight segment
+/// from its end nearer Gamma: at both Gamma points the acoustic labels go to w = 0 and the
+/// optical ones to the optical frequency, however the sheets hybridise at the zone boundary.
+#[test]
+fn path_labels_are_physical_at_every_gamma() {
+    let s = solver(Lattice::fcc(), 0.05, 1.0, 0.5);
+    let names = ["G", "X", "W", "L", "G", "K"];
+    let pts: Vec<[f64; 3]> = names
+        .iter()
+        .map(|n| s.model.lattice.symmetry_point(n).unwrap().rk)
+        .collect();
+    let mut ks = Vec::new();
+    let steps = 40;
+    for w in pts.windows(2) {
+        let start = if ks.is_empty() { 0 } else { 1 };
+        for i in start..=steps {
+            let t = i as f64 / steps as f64;
+            ks.push([
+                w[0][0] + t * (w[1][0] - w[0][0]),
+                w[0][1] + t * (w[1][1] - w[0][1]),
+                w[0][2] + t * (w[1][2] - w[0][2]),
+            ]);
+        }
+    }
+    let sweep = s.sweep(&ks, None).unwrap();
+    let mut near_gamma = 0;
+    for p in &sweep.points {
+        let kn = (p.point.k.iter().map(|v| v * v).sum::<f64>()).sqrt();
+        if kn > 0.0 && kn < 0.3 {
+            near_gamma += 1;
+            for m in &p.point.modes {
+                match m.branch {
+                    Branch::LA | Branch::TA => assert!(
+                        m.root.omega.re < 1.0,
+                        "{} at |Rk| = {kn}: {}",
+                        m.branch,
+                        m.root.omega
+                    ),
+                    Branch::LO | Branch::TO => assert!(
+                        m.root.omega.re > 5.0,
+                        "{} at |Rk| = {kn}: {}",
+                        m.branch,
+                        m.root.omega
+                    ),
+                }
+            }
+        }
+    }
+    assert!(near_gamma >= 6, "too few points near Gamma: {near_gamma}");
+}

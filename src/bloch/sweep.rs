@@ -61,7 +61,7 @@ impl BlochSolver {
             .map(|&k| self.solve(k, direction))
             .collect::<Result<Vec<_>>>()?;
         let mut points = points;
-        follow_branches(&mut points, self.model.q);
+        follow_segments(&mut points, self.model.q);
         let mut s = 0.0;
         let mut prev: Option<[f64; 3]> = None;
         let out = points
@@ -102,118 +102,210 @@ fn m_overlap(q: f64, a: &[C64; 6], b: &[C64; 6]) -> f64 {
     }
 }
 
-/// Relabels each point's modes so that labels follow the eigenvectors from the previous point.
-/// Coincident roots are treated as one subspace (their summed overlap), so the arbitrary basis
-/// of a degenerate cluster cannot scramble labels.
-pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
-    for i in 1..points.len() {
-        let (before, after) = points.split_at_mut(i);
-        let prev = &before[i - 1];
-        let cur = &mut after[0];
-        if prev.modes.len() != 6 || cur.modes.len() != 6 {
+/// Splits a list of wave vectors into straight segments (a path through symmetry points turns
+/// at each point) and follows branches inside each one, starting from its end nearer Gamma, where
+/// the energy classification is cleanest. Labels are not carried around corners: a sheet that
+/// starts LO at Gamma may reach the next Gamma as an acoustic branch, and labelling it LO there
+/// would be wrong. Corner points take the labels of the segment that ends there.
+pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
+    let n = points.len();
+    if n < 3 {
+        follow_branches(points, q);
+        return;
+    }
+    let d = |i: usize| -> [f64; 3] {
+        let (a, b) = (points[i].k, points[i + 1].k);
+        [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
+    };
+    let mut breaks = vec![0usize];
+    for i in 1..n - 1 {
+        let (u, v) = (d(i - 1), d(i));
+        let nu = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        let nv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if nu == 0.0 || nv == 0.0 {
             continue;
         }
-        // clusters of the current point
-        let n = cur.modes.len();
-        let mut cl: Vec<usize> = (0..n).collect();
-        for a in 0..n {
-            for b in 0..a {
-                let (x, y) = (cur.modes[a].root.omega, cur.modes[b].root.omega);
+        let cos = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) / (nu * nv);
+        if cos < 1.0 - 1e-9 {
+            breaks.push(i);
+        }
+    }
+    breaks.push(n - 1);
+    // each segment starts from the points' own labels (a corner is shared by two segments)
+    let own: Vec<Vec<crate::bloch::solve::Mode>> = points.iter().map(|p| p.modes.clone()).collect();
+    for w in breaks.windows(2).rev() {
+        let (a, b) = (w[0], w[1]);
+        let seg = &mut points[a..=b];
+        for (p, o) in seg.iter_mut().zip(&own[a..=b]) {
+            p.modes = o.clone();
+        }
+        let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
+        if norm(seg[seg.len() - 1].k) < norm(seg[0].k) {
+            seg.reverse();
+            follow_branches(seg, q);
+            seg.reverse();
+        } else {
+            follow_branches(seg, q);
+        }
+    }
+}
+
+/// Clusters of coincident modes at one point (both roots of the modes agree).
+fn point_clusters(p: &BlochPoint) -> Vec<usize> {
+    let n = p.modes.len();
+    let mut cl: Vec<usize> = (0..n).collect();
+    for a in 0..n {
+        for b in 0..a {
+            let close = |x: C64, y: C64| {
                 let sc = cabs(x).max(cabs(y));
-                if cabs(x - y) <= 1e-9 * sc || sc == 0.0 {
-                    cl[a] = cl[b];
-                }
+                cabs(x - y) <= 1e-9 * sc || sc == 0.0
+            };
+            if close(p.modes[a].root.omega, p.modes[b].root.omega)
+                && close(p.modes[a].partner.omega, p.modes[b].partner.omega)
+            {
+                cl[a] = cl[b];
             }
         }
-        // overlap of each previous mode with each current cluster
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (a, pm) in prev.modes.iter().enumerate() {
+    }
+    // canonical: each mode points at the first member of its cluster
+    for a in 0..n {
+        let mut r = cl[a];
+        while cl[r] != r {
+            r = cl[r];
+        }
+        cl[a] = r;
+    }
+    cl
+}
+
+/// Relabels the points so that labels follow the eigenvectors along the sweep.
+///
+/// Each of the six branches keeps a reference eigenvector, updated only at points where that
+/// branch is not degenerate: at a degenerate point (a crossing, a symmetry point) the
+/// eigensolver's basis of the cluster is arbitrary, so matching through it would scramble the
+/// branches. Labels born inside a degenerate cluster (e.g. the acoustic triple at Gamma) are
+/// provisional until the first point where the cluster has split; there the point's own
+/// energy classification decides among them.
+pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
+    let Some(first) = points.first() else { return };
+    if first.modes.len() != 6 {
+        return;
+    }
+    let cl0 = point_clusters(first);
+    let mut labels: Vec<Branch> = first.modes.iter().map(|m| m.branch).collect();
+    let mut refs: Vec<[C64; 6]> = first.modes.iter().map(|m| m.root.vector).collect();
+    // provisional group of each slot (Some(cluster id) while it has not split)
+    let mut provisional: Vec<Option<usize>> = (0..6)
+        .map(|s| {
+            if cl0.iter().filter(|&&c| c == cl0[s]).count() > 1 {
+                Some(cl0[s])
+            } else {
+                None
+            }
+        })
+        .collect();
+    for i in 1..points.len() {
+        let cur = &mut points[i];
+        if cur.modes.len() != 6 {
+            continue;
+        }
+        let cl = point_clusters(cur);
+        let n = 6;
+        // overlap of each slot's reference with each current cluster
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(36);
+        for s in 0..n {
             for c in 0..n {
                 if cl[c] != c {
                     continue;
                 }
                 let o: f64 = (0..n)
                     .filter(|&b| cl[b] == c)
-                    .map(|b| m_overlap(q, &pm.root.vector, &cur.modes[b].root.vector))
+                    .map(|b| m_overlap(q, &refs[s], &cur.modes[b].root.vector))
                     .sum();
-                pairs.push((o, a, c));
+                pairs.push((o, s, c));
             }
         }
         pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
         let mut cap: Vec<usize> = (0..n)
             .map(|c| cl.iter().filter(|&&x| x == c).count())
             .collect();
-        let mut taken = vec![false; n];
-        // matched: previous mode a -> current cluster c
-        let mut matched: Vec<(usize, usize)> = Vec::new();
-        for (_, a, c) in pairs {
-            if taken[a] || cap[c] == 0 {
+        let mut slot_cluster = vec![usize::MAX; n];
+        for (_, s, c) in pairs {
+            if slot_cluster[s] != usize::MAX || cap[c] == 0 {
                 continue;
             }
-            taken[a] = true;
+            slot_cluster[s] = c;
             cap[c] -= 1;
-            matched.push((a, c));
         }
-        // clusters of the previous point: inside a degenerate cluster the eigenvectors (and so
-        // the labels carried by continuity) are arbitrary; the current point's own labels decide
-        // there when they use the same labels
-        let mut pcl: Vec<usize> = (0..n).collect();
-        for a in 0..n {
-            for b in 0..a {
-                let (x, y) = (prev.modes[a].root.omega, prev.modes[b].root.omega);
-                let (xp, yp) = (prev.modes[a].partner.omega, prev.modes[b].partner.omega);
-                let sc = cabs(x).max(cabs(y));
-                if (cabs(x - y) <= 1e-9 * sc || sc == 0.0)
-                    && cabs(xp - yp) <= 1e-9 * cabs(xp).max(cabs(yp)).max(f64::MIN_POSITIVE)
-                {
-                    pcl[a] = pcl[b];
+        // within each current cluster, members to slots by individual overlap
+        let mut member_slot = vec![usize::MAX; n];
+        for c in 0..n {
+            if cl[c] != c {
+                continue;
+            }
+            let slots: Vec<usize> = (0..n).filter(|&s| slot_cluster[s] == c).collect();
+            let members: Vec<usize> = (0..n).filter(|&b| cl[b] == c).collect();
+            let mut sub: Vec<(f64, usize, usize)> = Vec::new();
+            for &s in &slots {
+                for &b in &members {
+                    sub.push((m_overlap(q, &refs[s], &cur.modes[b].root.vector), s, b));
                 }
             }
-        }
-        let own: Vec<Branch> = cur.modes.iter().map(|m| m.branch).collect();
-        let mut new_labels: Vec<Vec<Branch>> = vec![Vec::new(); n];
-        for (a, c) in &matched {
-            new_labels[*c].push(prev.modes[*a].branch);
-        }
-        let mut assigned: Vec<Option<Branch>> = vec![None; n];
-        for c in 0..n {
-            let members: Vec<usize> = (0..n).filter(|&b| cl[b] == c).collect();
-            let mut labels = std::mem::take(&mut new_labels[c]);
-            labels.sort_by_key(|b| b.order());
-            for (b, l) in members.into_iter().zip(labels) {
-                assigned[b] = Some(l);
+            sub.sort_by(|x, y| y.0.total_cmp(&x.0));
+            let mut used_s = vec![false; n];
+            for (_, s, b) in sub {
+                if used_s[s] || member_slot[b] != usize::MAX {
+                    continue;
+                }
+                used_s[s] = true;
+                member_slot[b] = s;
             }
         }
-        for p in 0..n {
-            if pcl[p] != p {
-                continue;
-            }
-            let group: Vec<usize> = (0..n).filter(|&a| pcl[a] == pcl[p]).collect();
-            if group.len() < 2 {
-                continue;
-            }
-            // current modes that descend from this previous cluster (through their clusters)
-            let cl_ref = &cl;
-            let targets: Vec<usize> = matched
-                .iter()
-                .filter(|(a, _)| group.contains(a))
-                .flat_map(|(_, c)| (0..n).filter(move |&b| cl_ref[b] == *c))
-                .collect::<std::collections::BTreeSet<usize>>()
-                .into_iter()
+        if member_slot.contains(&usize::MAX) {
+            continue; // cannot happen with six modes; keep the point's own labels
+        }
+        // provisional groups that have split here: the point's own labels decide
+        let mut groups: Vec<usize> = provisional.iter().flatten().copied().collect();
+        groups.sort();
+        groups.dedup();
+        for g in groups {
+            let slots: Vec<usize> = (0..n).filter(|&s| provisional[s] == Some(g)).collect();
+            let members: Vec<usize> = (0..n)
+                .filter(|&b| slots.contains(&member_slot[b]))
                 .collect();
-            let mut want: Vec<Branch> = targets.iter().filter_map(|&b| assigned[b]).collect();
-            let mut have: Vec<Branch> = targets.iter().map(|&b| own[b]).collect();
+            // split: the group's modes no longer form one cluster
+            let first_cl = members.first().map(|&b| cl[b]);
+            let split =
+                members.len() == slots.len() && members.iter().any(|&b| Some(cl[b]) != first_cl);
+            if !split {
+                continue;
+            }
+            let mut want: Vec<Branch> = slots.iter().map(|&s| labels[s]).collect();
+            let mut have: Vec<Branch> = members.iter().map(|&b| cur.modes[b].branch).collect();
             want.sort_by_key(|b| b.order());
             have.sort_by_key(|b| b.order());
             if want == have {
-                for &b in &targets {
-                    assigned[b] = Some(own[b]);
+                for &b in &members {
+                    labels[member_slot[b]] = cur.modes[b].branch;
                 }
             }
+            for &s in &slots {
+                provisional[s] = None;
+            }
         }
-        for (b, l) in assigned.into_iter().enumerate() {
-            if let Some(l) = l {
-                cur.modes[b].branch = l;
+        for b in 0..n {
+            let s = member_slot[b];
+            cur.modes[b].branch = labels[s];
+        }
+        for b in 0..n {
+            let s = member_slot[b];
+            // references move on where the branch is not degenerate, or degenerate only with
+            // its own kind (a symmetric TA or TO pair): never through a mixed crossing
+            let same_kind = (0..n)
+                .filter(|&o| cl[o] == cl[b])
+                .all(|o| cur.modes[o].branch == cur.modes[b].branch);
+            if same_kind && provisional[s].is_none() {
+                refs[s] = cur.modes[b].root.vector;
             }
         }
         cur.modes.sort_by(|x, y| {

@@ -69,6 +69,28 @@ pub fn figure(sweep: &Sweep, solver: &BlochSolver, ticks: &[(usize, String)]) ->
             label_at_end: true,
         });
     }
+    // labels are followed per straight segment of a path: break the curves at the inner
+    // corners instead of drawing a vertical jump where two segments label differently
+    let corners: Vec<usize> = ticks
+        .iter()
+        .map(|t| t.0)
+        .filter(|&i| i > 0 && i + 1 < x.len())
+        .collect();
+    if !corners.is_empty() {
+        for s in re_series.iter_mut().chain(im_series.iter_mut()) {
+            let (mut nx, mut ny) = (Vec::new(), Vec::new());
+            for i in 0..s.x.len() {
+                nx.push(s.x[i]);
+                ny.push(s.y[i]);
+                if corners.contains(&i) {
+                    nx.push(s.x[i]);
+                    ny.push(f64::NAN);
+                }
+            }
+            s.x = nx;
+            s.y = ny;
+        }
+    }
     let law = solver.model.law;
     let title = format!(
         "{} lattice: zeta = {}, rK = {}, rD = {}, Q = {}",
