@@ -211,6 +211,20 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
         }
         let cl = point_clusters(cur);
         let n = 6;
+        // M-normalised copies: overlaps become one inner product each
+        let mnorm = |v: &[C64; 6]| -> [C64; 6] {
+            let s: f64 = (0..6).map(|i| if i < 3 { 1.0 } else { q } * v[i].norm_sqr()).sum::<f64>().sqrt();
+            if s > 0.0 { v.map(|c| c / s) } else { *v }
+        };
+        let cv: Vec<[C64; 6]> = cur.modes.iter().map(|m| mnorm(&m.root.vector)).collect();
+        let rv: Vec<[C64; 6]> = refs.iter().map(mnorm).collect();
+        let ov = |a: &[C64; 6], b: &[C64; 6]| -> f64 {
+            let mut s = C64::new(0.0, 0.0);
+            for i in 0..6 {
+                s += a[i].conj() * b[i] * if i < 3 { 1.0 } else { q };
+            }
+            s.norm_sqr()
+        };
         // overlap of each slot's reference with each current cluster
         let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(36);
         for s in 0..n {
@@ -248,7 +262,7 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
             let mut sub: Vec<(f64, usize, usize)> = Vec::new();
             for &s in &slots {
                 for &b in &members {
-                    sub.push((m_overlap(q, &refs[s], &cur.modes[b].root.vector), s, b));
+                    sub.push((ov(&rv[s], &cv[b]), s, b));
                 }
             }
             sub.sort_by(|x, y| y.0.total_cmp(&x.0));
