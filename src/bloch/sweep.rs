@@ -213,8 +213,15 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
         let n = 6;
         // M-normalised copies: overlaps become one inner product each
         let mnorm = |v: &[C64; 6]| -> [C64; 6] {
-            let s: f64 = (0..6).map(|i| if i < 3 { 1.0 } else { q } * v[i].norm_sqr()).sum::<f64>().sqrt();
-            if s > 0.0 { v.map(|c| c / s) } else { *v }
+            let s: f64 = (0..6)
+                .map(|i| if i < 3 { 1.0 } else { q } * v[i].norm_sqr())
+                .sum::<f64>()
+                .sqrt();
+            if s > 0.0 {
+                v.map(|c| c / s)
+            } else {
+                *v
+            }
         };
         let cv: Vec<[C64; 6]> = cur.modes.iter().map(|m| mnorm(&m.root.vector)).collect();
         let rv: Vec<[C64; 6]> = refs.iter().map(mnorm).collect();

@@ -454,41 +454,12 @@ fn data_array_tag(x: &mut String, indent: &str, a: &Array, offset: usize, field:
     let _ = writeln!(x, " format=\"appended\" offset=\"{offset}\"/>");
 }
 
-/// Writes a file through `body` to a temporary file beside `path`, then renames it into place
-/// (the same idea as [`crate::io::atomic::write_atomic`], but streamed). Returns the size.
+/// Streams a file atomically (see [`crate::io::atomic::write_atomic_with`]). Returns the size.
 pub(crate) fn write_streaming_atomic(
     path: &Path,
     body: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> Result<u64> {
-    let io_err = |source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io_err)?;
-    let name = path
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let file = std::fs::File::create(&tmp)?;
-        let mut w = io::BufWriter::with_capacity(1 << 20, file);
-        body(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        let len = file.metadata()?.len();
-        drop(file);
-        std::fs::rename(&tmp, path)?;
-        Ok(len)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io_err)
+    crate::io::atomic::write_atomic_with(path, body)
 }
 
 /// One dataset of a `.pvd` collection.
