@@ -59,6 +59,8 @@ pub struct Args {
     /// Say which solver path ran, with progress and timings, on stderr.
     #[arg(short, long)]
     pub verbose: bool,
+    #[command(flatten)]
+    pub vtk: crate::cli::finite_vtk::VtkArgs,
 }
 
 pub(crate) fn parse_cells(s: &str) -> Result<[usize; 3]> {
@@ -242,6 +244,19 @@ pub fn run(a: Args) -> Result<()> {
         Format::Csv => to_csv(&sol, assembly, total),
         Format::Json => to_json(&sol, &block, assembly, total)?,
     };
+    let drawn: Vec<_> = sol
+        .modes
+        .iter()
+        .map(|m| crate::cli::finite_vtk::DrawnMode {
+            omega: m.omega,
+            backward_error: m.backward_error,
+            vector: &m.vector,
+            k: None,
+            weight: None,
+            branch: None,
+        })
+        .collect();
+    crate::cli::finite_vtk::write(&a.vtk, &block, &drawn)?;
     emit(a.out.as_ref(), &text)
 }
 
