@@ -96,22 +96,58 @@ fn vtk_output_of_finite_modes() {
     let dir = std::env::temp_dir().join(format!("grainwave-vtk-{}", std::process::id()));
     for cmd in ["modes", "validate"] {
         let d = dir.join(cmd);
-        let (code, _, err) = run(&[cmd, "--lattice", "sc", "--cells", "2,2,2", "--rd", "0.5", "--target", "1", "--nev", "4", "--vtk", d.to_str().unwrap()]);
+        let (code, _, err) = run(&[
+            cmd,
+            "--lattice",
+            "sc",
+            "--cells",
+            "2,2,2",
+            "--rd",
+            "0.5",
+            "--target",
+            "1",
+            "--nev",
+            "4",
+            "--vtk",
+            d.to_str().unwrap(),
+        ]);
         assert_eq!(code, 0, "{cmd}: {err}");
         let pvd = std::fs::read_to_string(d.join("modes.pvd")).unwrap();
         let steps: Vec<f64> = pvd
-            .split("timestep=\\"")
+            .split("timestep=\"")
             .skip(1)
             .map(|s| s.split('"').next().unwrap().parse().unwrap())
             .collect();
         assert!(steps.len() >= 4, "{cmd}: {} entries", steps.len());
-        assert!(steps.windows(2).all(|w| w[0] <= w[1]), "{cmd}: timesteps not ascending {steps:?}");
-        let vtps = std::fs::read_dir(&d).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "vtp")).count();
+        assert!(
+            steps.windows(2).all(|w| w[0] <= w[1]),
+            "{cmd}: timesteps not ascending {steps:?}"
+        );
+        let vtps = std::fs::read_dir(&d)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == "vtp")
+            })
+            .count();
         assert_eq!(vtps, steps.len());
         let one = std::fs::read(d.join("mode_0000.vtp")).unwrap();
         let head = String::from_utf8_lossy(&one[..one.len().min(4000)]).into_owned();
-        for name in ["radius", "displacement_re", "displacement_im", "rotation_re", "rotation_im", "omega"] {
-            assert!(head.contains(&format!("Name=\\"{name}\\"")), "{cmd}: array {name} missing");
+        for name in [
+            "radius",
+            "displacement_re",
+            "displacement_im",
+            "rotation_re",
+            "rotation_im",
+            "omega",
+        ] {
+            assert!(
+                head.contains(&format!("Name=\"{name}\"")),
+                "{cmd}: array {name} missing"
+            );
         }
     }
 }
