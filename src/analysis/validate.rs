@@ -33,7 +33,8 @@ pub struct ModeCheck {
     pub weight: f64,
     pub branch: Option<Branch>,
     pub bloch_omega: [f64; 2],
-    /// |w_finite - w_Bloch| / |w_Bloch|.
+    /// |w_finite - w_Bloch| / |w_Bloch|; absolute for (nearly) free modes, |w_Bloch| <= 1e-12
+    /// (exact zeros within 1e-12, as in the Bloch solver).
     pub rel_error: f64,
     /// Backward error of the (rotated) mode on the global sparse M, D, K.
     pub backward_error: f64,
@@ -126,8 +127,8 @@ pub fn validate_periodic(
             weight: pm.weight,
             branch: Some(br),
             bloch_omega: [bw.re, bw.im],
-            rel_error: if bw.norm() == 0.0 {
-                pm.omega.norm()
+            rel_error: if bw.norm() <= 1e-12 {
+                (pm.omega - bw).norm()
             } else {
                 rel
             },
