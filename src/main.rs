@@ -29,6 +29,8 @@ enum Command {
     Modes(cli::modes::Args),
     /// Validate a finite block's modes against the unit cell (Bloch projection).
     Validate(cli::validate::Args),
+    /// Write a block's M, D, K (PETSc binary, Matrix Market) for external solvers (SLEPc).
+    Export(cli::export::Args),
 }
 
 fn main() {
@@ -37,6 +39,7 @@ fn main() {
         Command::Bloch(a) => cli::bloch::run(a),
         Command::Modes(a) => cli::modes::run(a),
         Command::Validate(a) => cli::validate::run(a),
+        Command::Export(a) => cli::export::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

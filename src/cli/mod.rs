@@ -3,5 +3,6 @@
 pub mod bloch;
 pub mod bloch_plot;
 pub mod common;
+pub mod export;
 pub mod modes;
 pub mod validate;

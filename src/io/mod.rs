@@ -1,5 +1,6 @@
 //! Input and output: tables (CSV, JSON), SVG plots, VTK mode shapes, atomic file writes.
 
 pub mod atomic;
+pub mod export;
 pub mod plot;
 pub mod vtk;
