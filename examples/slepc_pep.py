@@ -28,15 +28,21 @@ import time
 
 
 def pick_complex_petsc():
-    """Debian installs real and complex builds side by side; petsc4py picks by PETSC_DIR."""
-    if "PETSC_DIR" not in os.environ:
-        c = sorted(glob.glob("/usr/lib/petscdir/petsc*/*-complex"))
-        if c:
-            os.environ["PETSC_DIR"] = c[-1]
-    if "SLEPC_DIR" not in os.environ:
-        c = sorted(glob.glob("/usr/lib/slepcdir/slepc*/*-complex"))
-        if c:
-            os.environ["SLEPC_DIR"] = c[-1]
+    """Debian installs real and complex builds side by side, each with its own petsc4py and
+    slepc4py under $PETSC_DIR/lib/python3/dist-packages (its .pth files read PETSC_DIR and
+    SLEPC_DIR when Python starts). Prefer the complex builds unless the caller chose."""
+    for var, pattern in (
+        ("PETSC_DIR", "/usr/lib/petscdir/petsc*/*-complex"),
+        ("SLEPC_DIR", "/usr/lib/slepcdir/slepc*/*-complex"),
+    ):
+        if var not in os.environ:
+            c = sorted(glob.glob(pattern))
+            if c:
+                os.environ[var] = c[-1]
+        if var in os.environ:
+            d = os.path.join(os.environ[var], "lib", "python3", "dist-packages")
+            if os.path.isdir(d) and d not in sys.path:
+                sys.path.insert(0, d)
 
 
 def main():
@@ -194,20 +200,47 @@ def main():
                     ref.append(complex(float(p[1]), float(p[2])))
         ref.sort(key=lambda w: abs(w - args.target))
         got = [w for w, _ in rows]
-        m = min(len(ref), len(got))
-        # the m grainwave modes nearest the target, each matched to the nearest unused SLEPc root
+        # each grainwave mode matched to the nearest unused SLEPc root
         used = [False] * len(got)
-        worst = 0.0
-        for w in ref[:m]:
-            j = min(
-                (j for j in range(len(got)) if not used[j]),
-                key=lambda j: abs(got[j] - w),
-            )
-            used[j] = True
-            worst = max(worst, abs(got[j] - w) / abs(w))
+        found, worst, missed = 0, 0.0, []
+        for w in ref:
+            free = [j for j in range(len(got)) if not used[j]]
+            if not free:
+                missed.append(w)
+                continue
+            j = min(free, key=lambda j: abs(got[j] - w))
+            rel = abs(got[j] - w) / abs(w)
+            if rel <= 1e-8:
+                used[j] = True
+                found += 1
+                worst = max(worst, rel)
+            else:
+                missed.append(w)
+        radius = max(abs(w - args.target) for w in ref) if ref else 0.0
+        extra = [
+            got[j]
+            for j in range(len(got))
+            if not used[j] and abs(got[j] - args.target) < radius * (1 - 1e-8)
+        ]
         say(
-            "compare: %d grainwave modes vs %d SLEPc roots; the %d nearest the target agree to "
-            "max relative difference %.3e" % (len(ref), len(got), m, worst)
+            "compare: %d of %d grainwave modes found by SLEPc (relative difference <= 1e-8), "
+            "max relative difference %.3e" % (found, len(ref), worst)
+        )
+        if missed:
+            say(
+                "compare: SLEPc missed %d grainwave modes, e.g. %s (members of degenerate "
+                "clusters: single-vector Krylov finds such multiplicities slowly; raise --nev/--ncv)"
+                % (len(missed), ", ".join("%.12g%+.12gj" % (w.real, w.imag) for w in missed[:3]))
+            )
+        say(
+            "compare: %d SLEPc roots nearer the target than grainwave's farthest mode are not "
+            "in grainwave's list%s"
+            % (
+                len(extra),
+                (": " + ", ".join("%.12g%+.12gj" % (w.real, w.imag) for w in extra[:3]))
+                if extra
+                else "",
+            )
         )
 
 
