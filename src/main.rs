@@ -31,6 +31,8 @@ enum Command {
     Validate(cli::validate::Args),
     /// Write a block's M, D, K (PETSc binary, Matrix Market) for external solvers (SLEPc).
     Export(cli::export::Args),
+    /// Measure the speed-accuracy trade of the solvers (tables and an SVG plot).
+    Tradeoff(cli::tradeoff::Args),
 }
 
 fn main() {
@@ -40,6 +42,7 @@ fn main() {
         Command::Modes(a) => cli::modes::run(a),
         Command::Validate(a) => cli::validate::run(a),
         Command::Export(a) => cli::export::run(a),
+        Command::Tradeoff(a) => cli::tradeoff::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

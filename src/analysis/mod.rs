@@ -3,4 +3,5 @@
 
 pub mod projection;
 pub mod time_domain;
+pub mod tradeoff;
 pub mod validate;

@@ -5,4 +5,5 @@ pub mod bloch_plot;
 pub mod common;
 pub mod export;
 pub mod modes;
+pub mod tradeoff;
 pub mod validate;

@@ -1,0 +1,467 @@
+//! The extremes suite: every case correct to its stated tolerance or refused with a clear
+//! reason, never silently wrong.
+//!
+//! * Bloch solver at zeta = 0, 1e-8, critical +- 1e-8, 1; rK = 0; rK = rD = 0; k = 0, 1e-6 and
+//!   the zone corners (FCC X L W K, BCC H N P, SC X M R): the 218 cases of
+//!   tests/reference/bloch_roots.json (60 digits). tests/bloch_reference.rs holds the full
+//!   per-root checks; here the suite checks that the reference still covers every extreme,
+//!   and that no automatic solve is unverified or off its tolerance.
+//! * Physical unit scales from 1e-9 to 1e9 (glass bead R = 1e-4 m beside a boulder R = 10 m,
+//!   kn from 1e-3 to 1e12 N/m).
+//! * Finite blocks: a target exactly at an eigenvalue, a target of 0, nev larger than the modes
+//!   in a window (and larger than the block has).
+//! * The scaling of the companion linearisation, before and after.
+
+use grainwave::analysis::tradeoff::{
+    bloch_dense, companion_eig_scaled, load_reference, qep_backward_error, root_errors,
+    worst_root_error, ReferenceCase, Scaling,
+};
+use grainwave::analysis::validate::{validate_periodic, Searched};
+use grainwave::bloch::matrices::hermitian_matrices;
+use grainwave::bloch::solve::hermitian_backward_error;
+use grainwave::bloch::{BlochSolver, PathChoice};
+use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions, ModePath};
+use grainwave::model::{ContactLaw, Lattice, LatticeKind, Model, Scales};
+use grainwave::qep::omega_from_lambda;
+use num_complex::Complex64 as C64;
+
+fn reference() -> Vec<ReferenceCase> {
+    load_reference(include_str!("reference/bloch_roots.json")).unwrap()
+}
+
+// ---------------------------------------------------------------- Bloch extremes
+
+#[test]
+fn reference_covers_every_bloch_extreme() {
+    let cases = reference();
+    let has_law = |f: &dyn Fn(&ContactLaw) -> bool| cases.iter().any(|c| f(&c.model.law));
+    let zc = 1.0 / (2.0 * 10f64.sqrt()); // critical zeta of the FCC Gamma optical mode, rK = rD = 1
+    assert!(has_law(&|l| l.zeta() == 0.0), "zeta = 0");
+    assert!(has_law(&|l| l.zeta() == 1e-8), "zeta = 1e-8");
+    assert!(has_law(&|l| l.zeta() == 1.0), "zeta = 1");
+    assert!(
+        has_law(&|l| (l.zeta() - (zc + 1e-8)).abs() < 1e-12),
+        "critical + 1e-8"
+    );
+    assert!(
+        has_law(&|l| (l.zeta() - (zc - 1e-8)).abs() < 1e-12),
+        "critical - 1e-8"
+    );
+    assert!(has_law(&|l| l.rk() == 0.0 && l.rd() > 0.0), "rK = 0");
+    assert!(has_law(&|l| l.rk() == 0.0 && l.rd() == 0.0), "rK = rD = 0");
+    for (lat, names) in [
+        (LatticeKind::Fcc, vec!["gamma", "tiny", "X", "L", "W", "K"]),
+        (LatticeKind::Bcc, vec!["gamma", "tiny", "H", "N", "P"]),
+        (LatticeKind::Sc, vec!["gamma", "tiny", "X", "M", "R"]),
+    ] {
+        for n in names {
+            assert!(
+                cases.iter().any(|c| c.lattice == lat && c.kname == n),
+                "{lat} {n} missing from the reference"
+            );
+        }
+    }
+    // k = 1e-6 exactly
+    assert!(cases
+        .iter()
+        .any(|c| c.kname == "tiny" && c.k.iter().any(|&v| v == 1e-6)));
+}
+
+/// Auto path on all 218 cases: verified, rounding-level backward error, roots within the
+/// stated tolerance (1e-13 relative; 1e-7 where two roots coalesce at critical damping, the
+/// sqrt(eps) limit; 2e-13 at zeta = 1 as in tests/bloch_reference.rs).
+#[test]
+fn bloch_extremes_are_verified_and_within_tolerance() {
+    let mut bad = Vec::new();
+    for c in reference() {
+        let s = BlochSolver::new(c.model.clone()).unwrap();
+        let p = s.solve(c.k, None).unwrap();
+        let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
+        let errs = root_errors(&got, &c.roots);
+        let (plain, coalescing) = (errs.plain, errs.coalescing);
+        let tol = if c.law_name.starts_with("near_critical") {
+            1e-7
+        } else if c.law_name == "overdamped" {
+            2e-13
+        } else {
+            1e-13
+        };
+        // exact zeros within 1e-12 absolute
+        if !p.verified
+            || plain > tol
+            || coalescing > 1e-7
+            || errs.zero > 1e-12
+            || p.max_backward_error() > 1e-14
+        {
+            bad.push(format!(
+                "{} {} {}: verified {}, error {plain:.1e} (tol {tol:.0e}), coalescing roots {coalescing:.1e} (tol 1e-7), backward {:.1e}",
+                c.lattice,
+                c.law_name,
+                c.kname,
+                p.verified,
+                p.max_backward_error()
+            ));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+// ---------------------------------------------------------------- physical unit scales
+
+/// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.
+fn particles() -> Vec<(&'static str, f64, f64)> {
+    vec![
+        ("nano", 1e-9, 1e-9),
+        ("glass bead", 1e-4, Scales::sphere_mass(1e-4, 2500.0)),
+        ("unit", 1.0, 1.0),
+        ("boulder", 10.0, Scales::sphere_mass(10.0, 2700.0)),
+        ("giga", 1e3, 1e9),
+    ]
+}
+
+#[test]
+fn physical_scales_give_the_same_nondimensional_roots_and_scale_exactly() {
+    let (zeta, rk, rd) = (0.05, 0.7, 0.4);
+    let reference_law = ContactLaw::nondimensional(zeta, rk, rd).unwrap();
+    let ks = [
+        [0.3, -0.5, 0.7],
+        [0.0, 0.0, 1e-6],
+        [0.0, 0.0, 0.0],
+        Lattice::fcc()
+            .symmetry_points()
+            .iter()
+            .find(|p| p.name == "X")
+            .unwrap()
+            .rk,
+    ];
+    let want_solver =
+        BlochSolver::new(Model::new(Lattice::fcc(), reference_law, 0.4).unwrap()).unwrap();
+    let mut checked = 0;
+    for (label, radius, mass) in particles() {
+        for kn in [1e-9, 1e-3, 1.0, 1e3, 1e6, 1e9, 1e12] {
+            let dn = 2.0 * zeta * (kn * mass).sqrt();
+            let law = ContactLaw::physical(kn, rk * kn, dn, rd * dn, mass).unwrap();
+            let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+            let solver = BlochSolver::new(model.clone()).unwrap();
+            let scales = Scales::new(radius, mass, kn).unwrap();
+            let w_unit = (kn / mass).sqrt();
+            for &k in &ks {
+                let got = solver.solve(k, None).unwrap();
+                let want = want_solver.solve(k, None).unwrap();
+                let g: Vec<C64> = got.all_roots().iter().map(|r| r.omega).collect();
+                let w: Vec<C64> = want.all_roots().iter().map(|r| r.omega).collect();
+                // identical non-dimensional roots (zeros: |w| < 1e-12 absolute)
+                let e = worst_root_error(&g, &w);
+                assert!(e <= 1e-14, "{label} kn={kn:e} k={k:?}: {e:e}");
+                // physical roots: w = what sqrt(kn/m), checked on the QEP in SI units:
+                // -w^2 m M + j w sqrt(kn m) Dbar + kn Kbar, with U = [u; R theta]
+                let (kbar, dbar) = hermitian_matrices(&model, k);
+                let c = (kn * mass).sqrt();
+                let kp = kbar.map(|r| r.map(|v| v * kn));
+                let dp = dbar.map(|r| r.map(|v| v * c));
+                let mp = model.mass_diagonal().map(|v| v * mass);
+                for r in got.all_roots() {
+                    let wp = C64::new(scales.omega(r.omega.re), scales.omega(r.omega.im));
+                    let rel =
+                        (wp - r.omega * w_unit).norm() / (r.omega * w_unit).norm().max(1e-300);
+                    assert!(rel <= 4.0 * f64::EPSILON, "{label}: scale {rel:e}");
+                    let be = hermitian_backward_error(&mp, &kp, &dp, wp, &r.vector);
+                    assert!(
+                        be <= 1e-14,
+                        "{label} kn={kn:e} k={k:?}: SI backward error {be:e} at w = {wp}"
+                    );
+                }
+                // wave vector: k [1/m] = (R k) / R
+                let kphys = scales.wavenumber(k[0]);
+                assert!((kphys * radius - k[0]).abs() <= 2.0 * f64::EPSILON * k[0].abs());
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 5 * 7 * 4);
+    // the scales themselves: 1e-9 .. 1e9 decades apart, same time scale formula
+    let bead = Scales::new(1e-4, Scales::sphere_mass(1e-4, 2500.0), 1e3).unwrap();
+    let boulder = Scales::new(10.0, Scales::sphere_mass(10.0, 2700.0), 1e12).unwrap();
+    assert!(bead.mass < 1.1e-8 && boulder.mass > 1.1e7);
+    assert!((bead.time() - (bead.mass / 1e3).sqrt()).abs() <= 1e-16 * bead.time());
+}
+
+#[test]
+fn nonphysical_scales_are_refused_by_name() {
+    for (r, m, k, name) in [
+        (0.0, 1.0, 1.0, "radius"),
+        (1.0, -1.0, 1.0, "mass"),
+        (1.0, 1.0, f64::INFINITY, "kn"),
+    ] {
+        let e = Scales::new(r, m, k).unwrap_err().to_string();
+        assert!(e.contains(name), "{e}");
+    }
+    let e = ContactLaw::physical(1.0, 1.0, 1.0, 1.0, 0.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("mass"), "{e}");
+    let e = ContactLaw::physical(f64::NAN, 1.0, 1.0, 1.0, 1.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("kn"), "{e}");
+}
+
+// ---------------------------------------------------------------- finite blocks
+
+fn periodic(law: ContactLaw, n: usize) -> (Model, Block, Matrices) {
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&model.lattice, [n; 3], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    (model, block, mat)
+}
+
+fn options(target: f64, nev: usize, law: &ContactLaw, general: bool) -> ModeOptions {
+    ModeOptions {
+        target,
+        nev,
+        proportional: law.proportional_factor(),
+        general,
+        max_cluster: 48,
+        ..Default::default()
+    }
+}
+
+/// Every Bloch root at the block's allowed wave vectors, with multiplicity.
+fn bloch_roots_of_block(model: &Model, block: &Block) -> Vec<C64> {
+    let s = BlochSolver::new(model.clone()).unwrap();
+    block
+        .allowed_wave_vectors()
+        .unwrap()
+        .iter()
+        .flat_map(|&k| {
+            s.solve(k, None)
+                .unwrap()
+                .all_roots()
+                .iter()
+                .map(|r| r.omega)
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn target_exactly_at_an_eigenvalue_is_perturbed_and_modes_come_back() {
+    // undamped: the roots are real, so a real target can be exactly one of them
+    let law = ContactLaw::nondimensional(0.0, 1.0, 0.5).unwrap();
+    let (model, block, mat) = periodic(law, 2);
+    let roots = bloch_roots_of_block(&model, &block);
+    // an optical root at a zone-boundary wave vector of the block (Re w > 0, away from 0)
+    let w0 = roots
+        .iter()
+        .filter(|w| w.re > 2.0)
+        .map(|w| w.re)
+        .fold(f64::INFINITY, f64::min);
+    assert!(w0.is_finite() && w0 > 2.0);
+    for general in [false, true] {
+        let o = options(w0, 12, &law, general);
+        let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+        let want_path = if general {
+            ModePath::ShiftInvertQep
+        } else {
+            ModePath::ProportionalLanczos
+        };
+        assert_eq!(sol.path, want_path);
+        assert!(
+            sol.messages
+                .iter()
+                .any(|m| m.contains("singular") && m.contains("the target is an eigenvalue")),
+            "general={general}: no message that the shift was perturbed: {:?}",
+            sol.messages
+        );
+        assert!(sol.shift != C64::new(w0, 0.0), "the shift was not moved");
+        // the eigenvalue at the target itself is found, to 1e-12
+        let best = sol
+            .modes
+            .iter()
+            .map(|m| (m.omega - w0).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(best <= 1e-12 * w0, "general={general}: nearest {best:e}");
+        assert!(sol.modes.len() >= 12);
+        let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(w0)).unwrap();
+        assert!(
+            v.max_rel_error <= 1e-10 && v.missing.is_empty(),
+            "general={general}: error {:e}, missing {}",
+            v.max_rel_error,
+            v.missing.len()
+        );
+        for m in &sol.modes {
+            assert!(m.backward_error <= 1e-13, "backward {:e}", m.backward_error);
+        }
+    }
+}
+
+#[test]
+fn target_zero_finds_the_rigid_body_modes_with_a_message() {
+    for (law, general) in [
+        (ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(), true),
+        (ContactLaw::nondimensional(0.05, 1.0, 1.0).unwrap(), false),
+    ] {
+        let (model, block, mat) = periodic(law, 2);
+        let sol = solve_modes(&mat, &options(0.0, 12, &law, general), |_| {}).unwrap();
+        assert!(
+            sol.messages
+                .iter()
+                .any(|m| m.contains("target 0") && m.contains("rigid-body")),
+            "{:?}",
+            sol.messages
+        );
+        // three rigid translations of the periodic block, each a double root w = 0
+        let zeros = sol.modes.iter().filter(|m| m.omega.norm() < 1e-6).count();
+        assert_eq!(zeros, 6, "{:?}", sol.path);
+        // the rest are Bloch roots at the block's wave vectors. (validate_periodic refuses
+        // this set clearly: the defective zero cluster of 6 roots has only 3 eigenvectors.)
+        let e = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("spans only 3 Bloch waves"), "{e}");
+        let roots = bloch_roots_of_block(&model, &block);
+        let mut nonzero = 0;
+        for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-6) {
+            let near = roots
+                .iter()
+                .map(|w| (w - m.omega).norm() / w.norm())
+                .fold(f64::INFINITY, f64::min);
+            // never silently wrong: the reported backward error accounts for the true error
+            // (modes far from the singular shift converge to ~1e-9 at tol 1e-10, and say so)
+            assert!(
+                near <= 100.0 * m.backward_error + 1e-12 && m.backward_error <= 1e-8,
+                "{:?}: {} off by {near:e}, backward error {:e}",
+                sol.path,
+                m.omega,
+                m.backward_error
+            );
+            nonzero += 1;
+        }
+        assert!(nonzero >= 6, "{:?}: {nonzero}", sol.path);
+        // the rigid-body modes (defective double roots: ~1e-13 is their rounding level)
+        for m in sol.modes.iter().filter(|m| m.omega.norm() < 1e-6) {
+            assert!(m.backward_error <= 1e-12, "backward {:e}", m.backward_error);
+        }
+    }
+}
+
+#[test]
+fn nev_beyond_the_modes_in_a_window_returns_exactly_the_window() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let (model, block, mat) = periodic(law, 2);
+    let roots = bloch_roots_of_block(&model, &block);
+    // the window spans the two lowest distinct positive Re w of the block's Bloch roots
+    let mut re: Vec<f64> = roots.iter().map(|w| w.re).filter(|&r| r > 1e-6).collect();
+    re.sort_by(f64::total_cmp);
+    re.dedup_by(|x, y| (*x - *y).abs() <= 1e-9 * y.abs());
+    assert!(re.len() >= 3);
+    let (a, b) = (re[0] * (1.0 - 1e-6), 0.5 * (re[1] + re[2]));
+    let inside = roots.iter().filter(|w| w.re >= a && w.re <= b).count();
+    assert!(inside > 0 && inside < 100, "{inside}");
+    // with a window, nev does not cut: asking for every root of the block (2 n) returns the
+    // window's modes and nothing else
+    let mut o = options(0.5 * (a + b), 2 * mat.n, &law, true);
+    o.window = Some((a, b));
+    let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+    assert_eq!(sol.modes.len(), inside);
+    assert!(sol.modes.iter().all(|m| m.omega.re >= a && m.omega.re <= b));
+    let v = validate_periodic(&model, &block, &mat, &sol, Searched::Window(a, b)).unwrap();
+    assert!(
+        v.passes(1e-10),
+        "{:e} missing {}",
+        v.max_rel_error,
+        v.missing.len()
+    );
+    assert_eq!(v.required, inside);
+    // without a window, more modes than the block has is refused, naming nev
+    let e = solve_modes(&mat, &options(1.0, 2 * mat.n + 1, &law, true), |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`nev`") && e.contains("2 x DOF"), "{e}");
+    // all 2 n on the dense path: every root of the block, each a Bloch root
+    let mut o = options(1.0, 2 * mat.n, &law, true);
+    o.dense = true;
+    let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+    assert_eq!(sol.modes.len(), 2 * mat.n);
+    let got: Vec<C64> = sol.modes.iter().map(|m| m.omega).collect();
+    // zero roots of the defective free modes scatter by ~sqrt(eps)
+    let e = worst_root_error(&got, &roots);
+    assert!(e <= 1e-7, "dense vs Bloch {e:e}");
+}
+
+// ---------------------------------------------------------------- scaling
+
+#[test]
+fn fan_lin_van_dooren_variant_reproduces_the_library_companion_eig() {
+    let law = ContactLaw::nondimensional(0.05, 0.7, 0.4).unwrap();
+    let model = Model::new(Lattice::bcc(), law, 0.4).unwrap();
+    let (m, d, k) = bloch_dense(&model, [0.3, -0.2, 0.9]);
+    let a = grainwave::qep::linearize::companion_eig(&m, &d, &k).unwrap();
+    let b = companion_eig_scaled(&m, &d, &k, Scaling::FanLinVanDooren).unwrap();
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x.0 - y.0).norm() <= 1e-15 * x.0.norm().max(1.0));
+    }
+}
+
+/// In SI units (a glass bead, kn / m ~ 1e11) the unscaled companion eig loses the QEP's
+/// backward stability; Fan-Lin-Van Dooren and tropical scaling restore it. In the solvers'
+/// non-dimensional units the scaling is already near 1 and changes little.
+#[test]
+fn scaling_restores_backward_stability_in_si_units() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let (m, d, k) = bloch_dense(&model, [0.3, -0.5, 0.7]);
+    let mass = Scales::sphere_mass(1e-4, 2500.0);
+    let kn = 1e3;
+    let c = (kn * mass).sqrt();
+    let mp: Vec<f64> = m.iter().map(|v| v * mass).collect();
+    let dp: Vec<Vec<f64>> = d
+        .iter()
+        .map(|r| r.iter().map(|v| v * c).collect())
+        .collect();
+    let kp: Vec<Vec<f64>> = k
+        .iter()
+        .map(|r| r.iter().map(|v| v * kn).collect())
+        .collect();
+    let worst = |s: Scaling| {
+        companion_eig_scaled(&mp, &dp, &kp, s)
+            .unwrap()
+            .iter()
+            .map(|(l, x)| qep_backward_error(&mp, &dp, &kp, *l, x))
+            .fold(0.0, f64::max)
+    };
+    let (none, flvd, trop) = (
+        worst(Scaling::None),
+        worst(Scaling::FanLinVanDooren),
+        worst(Scaling::Tropical),
+    );
+    assert!(flvd <= 1e-14 && trop <= 1e-14, "{flvd:e} {trop:e}");
+    assert!(none > 100.0 * flvd, "unscaled {none:e} vs scaled {flvd:e}");
+    // and the scaled roots are the non-dimensional ones times sqrt(kn / m)
+    let want: Vec<C64> = BlochSolver::new(model.clone())
+        .unwrap()
+        .solve([0.3, -0.5, 0.7], None)
+        .unwrap()
+        .all_roots()
+        .iter()
+        .map(|r| r.omega)
+        .collect();
+    let got: Vec<C64> = companion_eig_scaled(&mp, &dp, &kp, Scaling::FanLinVanDooren)
+        .unwrap()
+        .iter()
+        .map(|p| omega_from_lambda(p.0) / (kn / mass).sqrt())
+        .collect();
+    let e = worst_root_error(&got, &want);
+    assert!(e <= 1e-10, "SI roots vs non-dimensional {e:e}");
+    // the refined dense path of the Bloch solver reaches rounding level either way
+    let mut dense = BlochSolver::new(model).unwrap();
+    dense.path = PathChoice::Dense;
+    assert!(
+        dense
+            .solve([0.3, -0.5, 0.7], None)
+            .unwrap()
+            .max_backward_error()
+            <= 1e-15
+    );
+}
