@@ -106,6 +106,30 @@ fn bloch_extremes_are_verified_and_within_tolerance() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// The dense path on request is weaker at the extremes (tests/bloch_reference.rs); where it is
+/// off by more than 1e-6 its completeness checks must say so (verified = false).
+#[test]
+fn dense_path_flags_its_own_failures() {
+    let mut silent = Vec::new();
+    let mut flagged = 0;
+    for c in reference() {
+        let mut s = BlochSolver::new(c.model.clone()).unwrap();
+        s.path = PathChoice::Dense;
+        let p = s.solve(c.k, None).unwrap();
+        let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
+        let e = root_errors(&got, &c.roots);
+        if e.plain > 1e-6 || e.zero > 1e-6 {
+            if p.verified {
+                silent.push(format!("{} {} {}: {e:?}", c.lattice, c.law_name, c.kname));
+            } else {
+                flagged += 1;
+            }
+        }
+    }
+    assert!(silent.is_empty(), "unflagged: {}", silent.join("\n"));
+    eprintln!("dense path: {flagged} cases off by > 1e-6, all flagged unverified");
+}
+
 // ---------------------------------------------------------------- physical unit scales
 
 /// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.
@@ -468,4 +492,79 @@ fn scaling_restores_backward_stability_in_si_units() {
             .max_backward_error()
             <= 1e-15
     );
+}
+
+// ---------------------------------------------------------------- the trade, measured
+
+#[test]
+fn tradeoff_rows_measure_what_they_claim() {
+    use grainwave::analysis::tradeoff::{bloch_tradeoff, figure, finite_tradeoff, markdown};
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    // target among the optical modes (away from the defective zero cluster)
+    let fin = finite_tradeoff(&model, 2, 6.0, 6, &[1e-4, 1e-10], &[96], |_| {}).unwrap();
+    assert_eq!(fin.len(), 2);
+    let tight = &fin[1];
+    assert!(tight.error.is_none(), "{:?}", tight.error);
+    assert!(
+        tight.max_backward_error <= 1e-12,
+        "{:e}",
+        tight.max_backward_error
+    );
+    assert!(tight.max_true_error <= 1e-10, "{:e}", tight.max_true_error);
+    assert_eq!(tight.missing, 0);
+    assert!(fin[0].max_backward_error >= tight.max_backward_error);
+    let bloch = bloch_tradeoff(&reference(), 1).unwrap();
+    assert_eq!(bloch.len(), 6);
+    for r in &bloch {
+        assert!(r.micros_per_k > 0.0);
+        match r.path.as_str() {
+            "auto" => assert!(r.max_true_error <= 3e-13, "{r:?}"),
+            "companion eig (plain)" => assert!(r.max_true_error > 1e-8, "{r:?}"),
+            _ => {}
+        }
+    }
+    let md = markdown(&fin, "test", &bloch, &[]);
+    assert_eq!(md.matches("| auto |").count(), 2);
+    assert!(figure(&fin, &bloch).to_svg().contains("<svg"));
+}
+
+#[test]
+fn tradeoff_cli_writes_its_report_and_names_bad_flags() {
+    use std::process::Command;
+    let dir = std::env::temp_dir().join(format!("grainwave-tradeoff-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_grainwave"))
+        .args(["tradeoff", "--skip-finite", "--repeats", "1", "--out-dir"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(dir.join("tradeoff.md")).unwrap();
+    assert!(md.starts_with("Machine: "));
+    assert!(md.contains("Fan-Lin-Van Dooren"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("tradeoff.json")).unwrap()).unwrap();
+    assert_eq!(json["bloch"].as_array().unwrap().len(), 6);
+    assert!(std::fs::read_to_string(dir.join("tradeoff.svg"))
+        .unwrap()
+        .contains("<svg"));
+    let _ = std::fs::remove_dir_all(&dir);
+    for (args, flag) in [
+        (vec!["tradeoff", "--tols", "2"], "--tols"),
+        (vec!["tradeoff", "--max-dims", "x"], "--max-dims"),
+        (vec!["tradeoff", "--cells", "0"], "--cells"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_grainwave"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
 }

@@ -345,7 +345,11 @@ pub fn finite_tradeoff(
             let seconds = t.elapsed().as_secs_f64();
             let row = match sol {
                 Ok(sol) => {
-                    let v = validate_periodic(model, &block, &mat, &sol, Searched::Target(target))?;
+                    let v = validate_periodic(model, &block, &mat, &sol, Searched::Target(target));
+                    let (true_err, missing, verr) = match v {
+                        Ok(v) => (v.max_rel_error, v.missing.len(), None),
+                        Err(e) => (f64::NAN, 0, Some(format!("validation: {e}"))),
+                    };
                     FiniteRow {
                         tol,
                         max_dim: sol.max_dim,
@@ -360,9 +364,9 @@ pub fn finite_tradeoff(
                             .iter()
                             .map(|m| m.backward_error)
                             .fold(0.0, f64::max),
-                        max_true_error: v.max_rel_error,
-                        missing: v.missing.len(),
-                        error: None,
+                        max_true_error: true_err,
+                        missing,
+                        error: verr,
                     }
                 }
                 Err(e) => FiniteRow {
