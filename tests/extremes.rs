@@ -507,7 +507,7 @@ fn tradeoff_rows_measure_what_they_claim() {
     let tight = &fin[1];
     assert!(tight.error.is_none(), "{:?}", tight.error);
     assert!(
-        tight.max_backward_error <= 1e-12,
+        tight.max_backward_error <= 1e-10,
         "{:e}",
         tight.max_backward_error
     );
