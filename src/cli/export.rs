@@ -10,7 +10,7 @@ use std::path::PathBuf;
 /// Arguments of `grainwave export` (the block flags are those of `grainwave modes`).
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Writes M.petsc, D.petsc, K.petsc (PETSc binary, MatLoad-able) and/or M.mtx, D.mtx, K.mtx\n(Matrix Market), plus block.json, into DIR. The QEP is (lambda^2 M + lambda D + K) U = 0 with\nlambda = j w (w = -j lambda), non-dimensional (R = m = kn = 1). examples/slepc_pep.py solves it with\nSLEPc's PEP solver under MPI.\n\nExamples:\n  grainwave export --lattice fcc --cells 4,4,4 --boundary periodic --zeta 0.05 --rk 1 --rd 0.5 --format petsc --out output/fcc4\n  grainwave export --lattice sc --cells 10,10,10 --boundary free --format mtx,petsc --out output/sc10\n  grainwave export --cells 6 --format petsc --petsc-scalar complex --out output/fcc6c"
+    after_help = "Writes M.petsc, D.petsc, K.petsc (PETSc binary, MatLoad-able) and/or M.mtx, D.mtx, K.mtx\n(Matrix Market), plus block.json, into DIR. The QEP is (lambda^2 M + lambda D + K) U = 0 with\nlambda = j w (w = -j lambda), non-dimensional (R = m = kn = 1). examples/slepc_pep.py solves it with\nSLEPc's PEP solver under MPI.\n\nExamples:\n  grainwave export --lattice fcc --cells 6 --boundary periodic --zeta 0.05 --rk 1 --rd 0.5 --format petsc --petsc-scalar complex --out output/fcc6\n  mpirun -np 2 /usr/bin/python3 examples/slepc_pep.py output/fcc6 --target 1 --nev 20\n  grainwave export --lattice sc --cells 10,10,10 --boundary free --format mtx,petsc --out output/sc10"
 )]
 pub struct Args {
     #[command(flatten)]
