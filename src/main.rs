@@ -34,6 +34,10 @@ enum Command {
     /// A scene (TOML) describes the model, an optional finite block and the studies; the
     /// results go to output/<scene name>/ with summary.json and report.txt (docs/scenes.md).
     Run(cli::run::Args),
+    /// Write a block's M, D, K (PETSc binary, Matrix Market) for external solvers (SLEPc).
+    Export(cli::export::Args),
+    /// Measure the speed-accuracy trade of the solvers (tables and an SVG plot).
+    Tradeoff(cli::tradeoff::Args),
 }
 
 fn main() {
@@ -43,6 +47,8 @@ fn main() {
         Command::Modes(a) => cli::modes::run(a),
         Command::Validate(a) => cli::validate::run(a),
         Command::Run(a) => cli::run::run(a),
+        Command::Export(a) => cli::export::run(a),
+        Command::Tradeoff(a) => cli::tradeoff::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
