@@ -337,15 +337,21 @@ fn target_zero_finds_the_rigid_body_modes_with_a_message() {
         // three rigid translations of the periodic block, each a double root w = 0
         let zeros = sol.modes.iter().filter(|m| m.omega.norm() < 1e-6).count();
         assert_eq!(zeros, 6, "{:?}", sol.path);
-        // the rest are Bloch roots at the block's wave vectors. (validate_periodic refuses
-        // this set clearly: the defective zero cluster of 6 roots has only 3 eigenvectors, so
-        // it cannot be rotated into 6 Bloch waves.)
-        let e = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0))
-            .unwrap_err()
-            .to_string();
+        // the whole set, the defective zero cluster included (its double roots share vectors,
+        // which the cluster rotation repeats), validates against the Bloch roots: nothing
+        // missing, and every error within what the modes' own backward errors allow
+        let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0)).unwrap();
+        assert!(v.missing.is_empty(), "{:?}", v.missing);
+        let worst_be = sol
+            .modes
+            .iter()
+            .map(|m| m.backward_error)
+            .fold(0.0, f64::max);
         assert!(
-            e.contains("spans only 3 Bloch waves") || e.contains("linearly dependent"),
-            "{e}"
+            v.max_rel_error <= 100.0 * worst_be + 1e-12,
+            "{} vs backward error {}",
+            v.max_rel_error,
+            worst_be
         );
         let roots = bloch_roots_of_block(&model, &block);
         let mut nonzero = 0;

@@ -16,7 +16,6 @@
 use crate::error::{Error, Result};
 use crate::finite::block::{Block, Boundary};
 use crate::model::Lattice;
-use faer::Mat;
 use num_complex::Complex64 as C64;
 
 /// The plane-wave grid of a block: the allowed wave vectors of its periodic twin.
@@ -123,31 +122,43 @@ fn normalize_field(v: &mut [[C64; 6]]) {
     }
 }
 
-/// Least-squares combination of the cluster vectors closest to `target`: V (V^H V)^-1 V^H t.
+/// Orthogonal projection of `target` onto the span of the cluster vectors. The span is taken
+/// through a Gram-Schmidt basis that drops dependent vectors (a defective zero cluster repeats
+/// its eigenvectors), so rank-deficient clusters need no singular solve.
 fn into_span(vs: &[&[[C64; 6]]], target: &[[C64; 6]]) -> Result<Vec<[C64; 6]>> {
-    let c = vs.len();
-    let g = Mat::<faer::c64>::from_fn(c, c, |i, j| {
-        let d = dot(vs[i], vs[j]);
-        faer::c64::new(d.re, d.im)
-    });
-    let mut rhs = Mat::<faer::c64>::from_fn(c, 1, |i, _| {
-        let d = dot(vs[i], target);
-        faer::c64::new(d.re, d.im)
-    });
-    use faer::linalg::solvers::Solve;
-    let lu = g.partial_piv_lu();
-    lu.solve_in_place(rhs.as_mut());
-    let mut out = vec![[C64::new(0.0, 0.0); 6]; target.len()];
-    for (m, v) in vs.iter().enumerate() {
-        let a = C64::new(rhs[(m, 0)].re, rhs[(m, 0)].im);
-        if !(a.re.is_finite() && a.im.is_finite()) {
-            return Err(Error::Numerical(
-                "cluster vectors are linearly dependent".into(),
-            ));
+    let mut basis: Vec<Vec<[C64; 6]>> = Vec::new();
+    for v in vs {
+        let mut q: Vec<[C64; 6]> = v.to_vec();
+        let n0 = dot(&q, &q).re.sqrt();
+        for _ in 0..2 {
+            for b in &basis {
+                let c = dot(b, &q);
+                for (x, y) in q.iter_mut().zip(b) {
+                    for i in 0..6 {
+                        x[i] -= c * y[i];
+                    }
+                }
+            }
         }
-        for (o, u) in out.iter_mut().zip(v.iter()) {
+        let n = dot(&q, &q).re.sqrt();
+        if n > 1e-8 * n0 && n.is_finite() {
+            for x in q.iter_mut() {
+                for c in x.iter_mut() {
+                    *c /= n;
+                }
+            }
+            basis.push(q);
+        }
+    }
+    if basis.is_empty() {
+        return Err(Error::Numerical("cluster has no nonzero vectors".into()));
+    }
+    let mut out = vec![[C64::new(0.0, 0.0); 6]; target.len()];
+    for b in &basis {
+        let c = dot(b, target);
+        for (o, y) in out.iter_mut().zip(b) {
             for i in 0..6 {
-                o[i] += a * u[i];
+                o[i] += c * y[i];
             }
         }
     }
