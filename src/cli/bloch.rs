@@ -96,39 +96,7 @@ pub fn request(a: &Args, solver: &BlochSolver) -> Result<Request> {
             bail!("--points must be at least 1");
         }
         let names: Vec<&str> = p.split('-').map(str::trim).collect();
-        if names.len() < 2 {
-            bail!("--path: give at least two symmetry points separated by '-', e.g. G-X");
-        }
-        let pts = names
-            .iter()
-            .map(|n| {
-                solver
-                    .model
-                    .lattice
-                    .symmetry_point(n)
-                    .map_err(|e| anyhow::anyhow!("--path: {e}"))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut ks = Vec::new();
-        let mut ticks = vec![(0usize, pts[0].name.to_string())];
-        for w in pts.windows(2) {
-            let (a0, b0) = (w[0].rk, w[1].rk);
-            let start = if ks.is_empty() { 0 } else { 1 };
-            for i in start..=a.points {
-                let t = i as f64 / a.points as f64;
-                ks.push([
-                    a0[0] + t * (b0[0] - a0[0]),
-                    a0[1] + t * (b0[1] - a0[1]),
-                    a0[2] + t * (b0[2] - a0[2]),
-                ]);
-            }
-            ticks.push((ks.len() - 1, w[1].name.to_string()));
-        }
-        return Ok(Request {
-            ks,
-            direction: None,
-            ticks,
-        });
+        return path_request(solver, &names, a.points).map_err(|e| anyhow::anyhow!("--path: {e}"));
     }
     let dir = match &a.dir {
         Some(d) => parse_dir(d)?,
@@ -156,11 +124,50 @@ pub fn request(a: &Args, solver: &BlochSolver) -> Result<Request> {
         }
         vec![v]
     };
+    Ok(line_request(dir, &khats))
+}
+
+/// Wave vectors along a path through named symmetry points, `points` per segment.
+pub fn path_request(solver: &BlochSolver, names: &[&str], points: usize) -> Result<Request> {
+    if names.len() < 2 {
+        bail!("give at least two symmetry points separated by '-', e.g. G-X");
+    }
+    if points == 0 {
+        bail!("points per segment must be at least 1");
+    }
+    let pts = names
+        .iter()
+        .map(|n| solver.model.lattice.symmetry_point(n))
+        .collect::<grainwave::Result<Vec<_>>>()?;
+    let mut ks = Vec::new();
+    let mut ticks = vec![(0usize, pts[0].name.to_string())];
+    for w in pts.windows(2) {
+        let (a0, b0) = (w[0].rk, w[1].rk);
+        let start = if ks.is_empty() { 0 } else { 1 };
+        for i in start..=points {
+            let t = i as f64 / points as f64;
+            ks.push([
+                a0[0] + t * (b0[0] - a0[0]),
+                a0[1] + t * (b0[1] - a0[1]),
+                a0[2] + t * (b0[2] - a0[2]),
+            ]);
+        }
+        ticks.push((ks.len() - 1, w[1].name.to_string()));
+    }
     Ok(Request {
-        ks: straight_line(dir, &khats),
+        ks,
+        direction: None,
+        ticks,
+    })
+}
+
+/// Wave vectors R k = (pi khat / 2) dir for each khat.
+pub fn line_request(dir: [f64; 3], khats: &[f64]) -> Request {
+    Request {
+        ks: straight_line(dir, khats),
         direction: Some(dir),
         ticks: vec![],
-    })
+    }
 }
 
 fn parse_dir(s: &str) -> Result<[f64; 3]> {

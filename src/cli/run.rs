@@ -228,23 +228,16 @@ fn human_bytes(b: f64) -> String {
     }
 }
 
-/// The Bloch study's wave vectors, built by `grainwave bloch`'s own request logic.
+/// The Bloch study's wave vectors, built by the same functions as `grainwave bloch`'s.
 fn bloch_request(
     scene: &Scene,
     solver: &BlochSolver,
 ) -> Result<(crate::cli::bloch::Request, bool)> {
     let study = scene.bloch.as_ref().expect("bloch study");
-    // `grainwave bloch`'s own flags, parsed by clap, so the request logic is shared exactly
-    #[derive(clap::Parser)]
-    struct Wrap {
-        #[command(flatten)]
-        a: crate::cli::bloch::Args,
-    }
-    let mut argv: Vec<String> = vec!["grainwave-bloch".into()];
-    match &study.path {
+    let req = match &study.path {
         BlochPath::Symmetry { names, points } => {
-            argv.push(format!("--path={}", names.join("-")));
-            argv.push(format!("--points={points}"));
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            crate::cli::bloch::path_request(solver, &names, *points).context("[bloch] path")?
         }
         BlochPath::Line {
             direction,
@@ -253,24 +246,16 @@ fn bloch_request(
             count,
             log,
         } => {
-            argv.push(format!(
-                "--dir={},{},{}",
-                direction[0], direction[1], direction[2]
-            ));
-            argv.push(if *count == 1 {
-                format!("--khat={start}")
+            let khats = if *count == 1 {
+                vec![*start]
+            } else if *log {
+                grainwave::bloch::sweep::logspace(*start, *stop, *count)
             } else {
-                format!("--khat={start}:{stop}:{count}")
-            });
-            if *log {
-                argv.push("--log".into());
-            }
+                grainwave::bloch::sweep::linspace(*start, *stop, *count)
+            };
+            crate::cli::bloch::line_request(*direction, &khats)
         }
-    }
-    let a = <Wrap as clap::Parser>::try_parse_from(&argv)
-        .map_err(|e| anyhow!("[bloch]: {e}"))?
-        .a;
-    let req = crate::cli::bloch::request(&a, solver).context("[bloch]")?;
+    };
     Ok((req, study.all_roots))
 }
 
