@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The scipy anchor for examples/bench_finite.rs: the same FCC blocks, M, D, K assembled
-here in numpy, one SuperLU factorisation of Q(s) = s^2 M + s D + K at s = j what0, and ARPACK
+here in numpy, one SuperLU factorisation of Q(s) = s^2 M + s D + K at s = j what0 (MMD on A^T + A, symmetric
+mode, pivot threshold 0.01: scipy offers no nested dissection), and ARPACK
 `eigs` (shift-invert, which='LM') on the 2n linearisation, nev = 20 near what0 = 1, tol 1e-10,
 zeta = 0.05, rK = 1, rD = 0.5, Q = 0.4.
 
@@ -80,7 +81,9 @@ def main():
     s = 1j * 1.0
     mm = sp.diags(m)
     qs = (s * s * mm + s * d + k).tocsc()
-    lu = spla.splu(qs, permc_spec=permc)
+    # SymmetricMode with a small pivot threshold keeps the symmetric ordering (Q(s) is complex
+    # symmetric); it was ~2x faster than the defaults on these blocks
+    lu = spla.splu(qs, permc_spec=permc, diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
     t2 = time.perf_counter()
     count = [0]
     dsm = (d + s * mm).tocsr()

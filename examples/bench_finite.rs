@@ -7,6 +7,7 @@
 //!   cargo run --release --example bench_finite                 # the default list
 //!   cargo run --release --example bench_finite -- periodic 8    # one case
 //!   cargo run --release --example bench_finite -- --cases periodic:4,periodic:6,free:8
+//!   cargo run --release --example bench_finite -- --plot table.csv out.svg   # log-log plot
 //!
 //! Output: one table row per case (CSV on stdout): boundary, N, DOF, assembly, factorisation,
 //! iteration (and the parts of it spent applying the operator and orthogonalising), total
@@ -92,8 +93,96 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
     );
 }
 
+/// Least-squares slope of log y against log x.
+fn exponent(x: &[f64], y: &[f64]) -> f64 {
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    let n = lx.len() as f64;
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+/// Time and peak memory against DOF on log-log axes, one series per boundary, with the
+/// growth exponents printed and in the legend.
+fn plot(table: &str, out: &str) {
+    use grainwave::io::plot::{Axes, Figure, Series, Style};
+    let text = std::fs::read_to_string(table).expect("read table");
+    let mut rows: std::collections::BTreeMap<String, Vec<(f64, f64, f64)>> = Default::default();
+    let mut head: Vec<String> = vec![];
+    for line in text.lines() {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[0] == "boundary" {
+            head = f.iter().map(|s| s.to_string()).collect();
+            continue;
+        }
+        let col = |name: &str| {
+            head.iter()
+                .position(|h| h == name)
+                .and_then(|i| f.get(i)?.parse::<f64>().ok())
+        };
+        if let (Some(d), Some(t), Some(m)) = (col("dof"), col("total_s"), col("peak_mb")) {
+            rows.entry(f[0].to_string()).or_default().push((d, t, m));
+        }
+    }
+    let mut time = Axes {
+        title: "time".into(),
+        xlabel: "DOF".into(),
+        ylabel: "seconds".into(),
+        xlog: true,
+        ylog: true,
+        ..Default::default()
+    };
+    let mut mem = Axes {
+        title: "peak memory".into(),
+        xlabel: "DOF".into(),
+        ylabel: "MB".into(),
+        xlog: true,
+        ylog: true,
+        ..Default::default()
+    };
+    for (bd, r) in &rows {
+        let x: Vec<f64> = r.iter().map(|v| v.0).collect();
+        let t: Vec<f64> = r.iter().map(|v| v.1).collect();
+        let m: Vec<f64> = r.iter().map(|v| v.2).collect();
+        let (et, em) = if x.len() > 1 {
+            (exponent(&x, &t), exponent(&x, &m))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        println!("{bd}: time ~ DOF^{et:.2}, memory ~ DOF^{em:.2}");
+        time.series.push(Series {
+            label: format!("{bd} (DOF^{et:.2})"),
+            x: x.clone(),
+            y: t,
+            style: Style::LineMarkers,
+            ..Default::default()
+        });
+        mem.series.push(Series {
+            label: format!("{bd} (DOF^{em:.2})"),
+            x,
+            y: m,
+            style: Style::LineMarkers,
+            ..Default::default()
+        });
+    }
+    let fig = Figure::new(
+        "grainwave modes: FCC, nev = 20 near what0 = 1",
+        1,
+        2,
+        vec![time, mem],
+    );
+    grainwave::io::atomic::write_atomic(std::path::Path::new(out), fig.to_svg().as_bytes())
+        .expect("write svg");
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() == 3 && args[0] == "--plot" {
+        plot(&args[1], &args[2]);
+        return;
+    }
     let block = std::env::var("BENCH_BLOCK")
         .ok()
         .and_then(|v| v.parse().ok());

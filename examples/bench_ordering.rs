@@ -1,0 +1,64 @@
+//! Fill-reducing orderings for Q(s) = s^2 M + s D + K of FCC blocks (s = j, zeta = 0.05,
+//! rK = 1, rD = 0.5): faer's sparse LU (COLAMD, the only ordering it offers) against the
+//! multifrontal LU over the block's geometric nested dissection (grainwave::finite::frontal).
+//! Times the factorisation and solves with 1 and 24 right-hand sides.
+//!
+//!   cargo run --release --example bench_ordering -- periodic 6 [--colamd]
+
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat};
+use grainwave::finite::frontal::{FrontalLu, Ordering};
+use grainwave::finite::{Block, Boundary, Matrices};
+use grainwave::model::{ContactLaw, Lattice, Model};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let bd: Boundary = args.first().map_or("periodic", |s| s).parse().unwrap();
+    let n: usize = args.get(1).map_or(6, |s| s.parse().unwrap());
+    let colamd = args.iter().any(|a| a == "--colamd");
+    let l = Lattice::fcc();
+    let m = Model::new(
+        l.clone(),
+        ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
+        0.4,
+    )
+    .unwrap();
+    let b = Block::uniform(&l, [n, n, n], bd).unwrap();
+    let mat = Matrices::assemble(&b, &m);
+    let q = mat.pencil(num_complex::Complex64::new(0.0, 1.0));
+    let rhs =
+        |r: usize| Mat::<c64>::from_fn(mat.n, r, |i, j| c64::new((i % 7) as f64, (j % 3) as f64));
+    let t = Instant::now();
+    let ord = Ordering::nested_dissection(&mat, 48);
+    let lu = FrontalLu::factor(&ord, &mat, q.val()).unwrap();
+    let tf = t.elapsed().as_secs_f64();
+    let mut x1 = rhs(1);
+    let t = Instant::now();
+    lu.solve_in_place(x1.as_mut());
+    let ts1 = t.elapsed().as_secs_f64();
+    let mut x24 = rhs(24);
+    let t = Instant::now();
+    lu.solve_in_place(x24.as_mut());
+    let ts24 = t.elapsed().as_secs_f64();
+    println!(
+        "{bd} N={n} dof={}: nested dissection + multifrontal: factor {tf:.3} s ({:.1} M entries, {:.0} GFlop), solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s",
+        mat.n,
+        lu.entries() as f64 / 1e6,
+        ord.flops() / 1e9
+    );
+    if colamd {
+        let t = Instant::now();
+        let lu = q.sp_lu().unwrap();
+        let tf = t.elapsed().as_secs_f64();
+        let mut x1 = rhs(1);
+        let t = Instant::now();
+        lu.solve_in_place(x1.as_mut());
+        let ts1 = t.elapsed().as_secs_f64();
+        let mut x24 = rhs(24);
+        let t = Instant::now();
+        lu.solve_in_place(x24.as_mut());
+        let ts24 = t.elapsed().as_secs_f64();
+        println!("{bd} N={n} dof={}: faer sparse LU (COLAMD): factor {tf:.3} s, solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s", mat.n);
+    }
+}
