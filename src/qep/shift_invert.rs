@@ -16,7 +16,8 @@
 //! reorthogonalisation.
 
 use crate::error::{Error, Result};
-use faer::{c64, Mat, MatRef, Side};
+use faer::{c64, Mat, MatMut, MatRef, Par, Side};
+use rayon::prelude::*;
 
 /// Knobs of the iteration.
 #[derive(Debug, Clone)]
@@ -112,6 +113,61 @@ fn col_norm(a: MatRef<'_, c64>, j: usize) -> f64 {
         .sqrt()
 }
 
+/// Rows per chunk of the tall-skinny products below.
+const CHUNK: usize = 4096;
+
+/// V^H W for tall V, W: per-chunk sequential products reduced in parallel. faer's parallel
+/// product splits the small output and streams the long dimension badly for this shape
+/// (measured 7x slower at 82,944 x 132 by 24).
+fn gram(v: MatRef<'_, c64>, w: MatRef<'_, c64>) -> Mat<c64> {
+    let n = v.nrows();
+    let parts: Vec<Mat<c64>> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let r0 = c * CHUNK;
+            let len = CHUNK.min(n - r0);
+            let mut out = Mat::<c64>::zeros(v.ncols(), w.ncols());
+            faer::linalg::matmul::matmul(
+                out.as_mut(),
+                faer::Accum::Replace,
+                v.subrows(r0, len).adjoint(),
+                w.subrows(r0, len),
+                c64::new(1.0, 0.0),
+                Par::Seq,
+            );
+            out
+        })
+        .collect();
+    let mut acc = Mat::<c64>::zeros(v.ncols(), w.ncols());
+    for p in parts {
+        acc += &p;
+    }
+    acc
+}
+
+/// W += alpha V C, row chunks in parallel.
+fn add_mul(w: MatMut<'_, c64>, v: MatRef<'_, c64>, c: MatRef<'_, c64>, alpha: f64) {
+    w.par_row_chunks_mut(CHUNK)
+        .zip(v.par_row_chunks(CHUNK))
+        .for_each(|(wc, vc)| {
+            faer::linalg::matmul::matmul(
+                wc,
+                faer::Accum::Add,
+                vc,
+                c,
+                c64::new(alpha, 0.0),
+                Par::Seq,
+            );
+        });
+}
+
+/// V C, row chunks in parallel.
+fn mul(v: MatRef<'_, c64>, c: MatRef<'_, c64>) -> Mat<c64> {
+    let mut out = Mat::<c64>::zeros(v.nrows(), c.ncols());
+    add_mul(out.as_mut(), v, c, 1.0);
+    out
+}
+
 /// Orthogonalises `w` against `v` and returns the coefficients: block classical Gram-Schmidt
 /// with a second pass unless every column kept at least 1/sqrt(2) of its norm (DGKS test).
 fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
@@ -121,8 +177,8 @@ fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
     }
     let before: Vec<f64> = (0..w.ncols()).map(|j| col_norm(w.as_ref(), j)).collect();
     for pass in 0..2 {
-        let c = v.adjoint() * w.as_ref();
-        *w -= v * &c;
+        let c = gram(v, w.as_ref());
+        add_mul(w.as_mut(), v, c.as_ref(), -1.0);
         coef += &c;
         if pass == 0 {
             let ok = (0..w.ncols())
@@ -335,7 +391,7 @@ pub fn block_krylov_schur(
             if bnew > 0 && take + 2 * bnew <= cap {
                 let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
                 let z = ysel.qr().compute_thin_Q();
-                let newv = v.as_ref().subcols(0, k) * &z;
+                let newv = mul(v.as_ref().subcols(0, k), z.as_ref());
                 let hnew = z.adjoint() * &hk * &z;
                 v.as_mut().subcols_mut(0, take).copy_from(&newv);
                 let mut fresh = random_block(dim, bnew, &mut rng, opts.real_start);
@@ -356,7 +412,7 @@ pub fn block_krylov_schur(
             let take = want.min(k);
             let vk = v.as_ref().subcols(0, k);
             let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
-            let mut x = vk * &ysel;
+            let mut x = mul(vk, ysel.as_ref());
             for j in 0..take {
                 let n = col_norm(x.as_ref(), j);
                 for i in 0..dim {
@@ -409,7 +465,7 @@ pub fn block_krylov_schur(
         let ysel = Mat::<c64>::from_fn(k, keep, |r, c| y[(r, order[c])]);
         let z = ysel.qr().compute_thin_Q();
         let vk = v.as_ref().subcols(0, k);
-        let newv = vk * &z;
+        let newv = mul(vk, z.as_ref());
         let resid = v.as_ref().subcols(k, bb).to_owned();
         let hnew = z.adjoint() * &hk * &z;
         let hrnew = &hr * &z;
