@@ -99,7 +99,7 @@ const ND_LEAF: usize = 48;
 /// A factorised shifted matrix of either kind.
 enum Factor<T: faer::traits::ComplexField> {
     Frontal(FrontalLu<T>),
-    Faer(faer::sparse::linalg::solvers::Lu<usize, T>),
+    Faer(Box<faer::sparse::linalg::solvers::Lu<usize, T>>),
 }
 
 impl<T: faer::traits::ComplexField + Copy> Factor<T> {
@@ -114,7 +114,7 @@ impl<T: faer::traits::ComplexField + Copy> Factor<T> {
                 let o = ord.get_or_insert_with(|| Ordering::nested_dissection(mat, ND_LEAF));
                 FrontalLu::factor(o, mat, a.val()).ok().map(Factor::Frontal)
             }
-            Factorization::Colamd => a.sp_lu().ok().map(Factor::Faer),
+            Factorization::Colamd => a.sp_lu().ok().map(|lu| Factor::Faer(Box::new(lu))),
         }
     }
     fn solve_in_place(&self, x: faer::MatMut<'_, T>) {
