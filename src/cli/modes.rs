@@ -8,12 +8,9 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Arguments of `grainwave modes`.
-#[derive(clap::Args, Debug)]
-#[command(
-    after_help = "The block is NX x NY x NZ cubic cells (FCC: 4 spheres per cell, BCC: 2, SC: 1), 6 DOF per\nsphere. Modes are the complex frequencies what (Im > 0 is decay) nearest --target, whole\ndegenerate clusters included (so more than --nev may come back), or all with Re what in --window.\n\nExamples:\n  grainwave modes --lattice fcc --cells 4,4,4 --boundary periodic --zeta 0.05 --rk 1 --rd 0.5 --target 1 --nev 20\n  grainwave modes --lattice sc --cells 6,6,6 --boundary free --target 0.8 --window 0.7:0.9 --format json\n  grainwave modes --lattice bcc --cells 3,3,3 --boundary periodic,free,free --target 0 --nev 12 --verbose"
-)]
-pub struct Args {
+/// The block and which of its modes to find: shared by `modes` and `validate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct BlockSearch {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Cubic cells per axis: NX,NY,NZ (each >= 1), or one N for N,N,N.
@@ -50,6 +47,112 @@ pub struct Args {
     /// Never take the proportional-damping fast path.
     #[arg(long)]
     pub general: bool,
+}
+
+/// A block assembled and its solver options checked, ready for [`solve_modes`].
+pub struct Prepared {
+    pub model: grainwave::model::Model,
+    pub block: Block,
+    pub mat: Matrices,
+    pub opts: ModeOptions,
+    pub window: Option<(f64, f64)>,
+    pub target: f64,
+    /// Assembly time [s].
+    pub assembly: f64,
+}
+
+impl BlockSearch {
+    /// Checks every flag (naming it on error), builds the block and its matrices.
+    pub fn prepare(&self) -> Result<Prepared> {
+        let a = self;
+        if a.model.normals.is_some() {
+            bail!("--normals: finite blocks need a cubic lattice; use --lattice fcc|bcc|sc");
+        }
+        let model = a.model.model()?;
+        let cells = parse_cells(&a.cells)?;
+        let boundary = parse_boundary(&a.boundary)?;
+        let window = a.window.as_deref().map(parse_window).transpose()?;
+        let target = match (a.target, window) {
+            (Some(t), _) => t,
+            (None, Some((lo, hi))) => 0.5 * (lo + hi),
+            (None, None) => bail!("--target: give the target frequency W0 (or a --window A:B)"),
+        };
+        if !target.is_finite() {
+            bail!("--target: must be a finite number, got {target}");
+        }
+        if a.nev == 0 {
+            bail!("--nev: must be at least 1");
+        }
+        if !(a.tol > 0.0 && a.tol < 1.0) {
+            bail!("--tol: must be in (0, 1), got {}", a.tol);
+        }
+        if a.block == Some(0) {
+            bail!("--block: must be at least 1");
+        }
+        if let Some(m) = a.max_dim {
+            if m < 2 {
+                bail!("--max-dim: must be at least 2");
+            }
+        }
+        let t = Instant::now();
+        let block = Block::new(&model.lattice, cells, boundary)
+            .map_err(|e| anyhow::anyhow!("--cells: {e}"))?;
+        let mat = Matrices::assemble(&block, &model);
+        let assembly = t.elapsed().as_secs_f64();
+        if window.is_none() && a.nev > 2 * mat.n {
+            bail!(
+                "--nev: {} is more than the {} roots of a {}-DOF block",
+                a.nev,
+                2 * mat.n,
+                mat.n
+            );
+        }
+        if a.dense && mat.n > 6000 {
+            bail!(
+                "--dense: the block has {} DOF; the dense path is for up to ~2000",
+                mat.n
+            );
+        }
+        let periodic = boundary.contains(&Boundary::Periodic);
+        let cubic = matches!(
+            model.lattice.kind(),
+            LatticeKind::Fcc | LatticeKind::Bcc | LatticeKind::Sc
+        );
+        let opts = ModeOptions {
+            target,
+            nev: a.nev,
+            window,
+            tol: a.tol,
+            block: a.block,
+            max_dim: a.max_dim,
+            max_restarts: a.max_restarts,
+            dense: a.dense,
+            general: a.general,
+            proportional: model.law.proportional_factor(),
+            // a periodic axis: stars of k (up to 48 = |O_h|); free cubes: small irreps
+            max_cluster: if periodic && cubic { 48 } else { 8 },
+            ..Default::default()
+        };
+        Ok(Prepared {
+            model,
+            block,
+            mat,
+            opts,
+            window,
+            target,
+            assembly,
+        })
+    }
+}
+
+/// Arguments of `grainwave modes`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "The block is NX x NY x NZ cubic cells (FCC: 4 spheres per cell, BCC: 2, SC: 1), 6 DOF per\nsphere. Modes are the complex frequencies what (Im > 0 is decay) nearest --target, whole\ndegenerate clusters included (so more than --nev may come back), or all with Re what in --window.\n\nExamples:\n  grainwave modes --lattice fcc --cells 4,4,4 --boundary periodic --zeta 0.05 --rk 1 --rd 0.5 --target 1 --nev 20\n  grainwave modes --lattice sc --cells 6,6,6 --boundary free --target 0.8 --window 0.7:0.9 --format json\n  grainwave modes --lattice bcc --cells 3,3,3 --boundary periodic,free,free --target 0 --nev 12 --verbose"
+)]
+pub struct Args {
+    #[command(flatten)]
+    pub search: BlockSearch,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Csv)]
     pub format: Format,
@@ -119,76 +222,15 @@ pub(crate) fn parse_window(s: &str) -> Result<(f64, f64)> {
 
 pub fn run(a: Args) -> Result<()> {
     let t_all = Instant::now();
-    if a.model.normals.is_some() {
-        bail!("--normals: finite blocks need a cubic lattice; use --lattice fcc|bcc|sc");
-    }
-    let model = a.model.model()?;
-    let cells = parse_cells(&a.cells)?;
-    let boundary = parse_boundary(&a.boundary)?;
-    let window = a.window.as_deref().map(parse_window).transpose()?;
-    let target = match (a.target, window) {
-        (Some(t), _) => t,
-        (None, Some((lo, hi))) => 0.5 * (lo + hi),
-        (None, None) => bail!("--target: give the target frequency W0 (or a --window A:B)"),
-    };
-    if !target.is_finite() {
-        bail!("--target: must be a finite number, got {target}");
-    }
-    if a.nev == 0 {
-        bail!("--nev: must be at least 1");
-    }
-    if !(a.tol > 0.0 && a.tol < 1.0) {
-        bail!("--tol: must be in (0, 1), got {}", a.tol);
-    }
-    if a.block == Some(0) {
-        bail!("--block: must be at least 1");
-    }
-    if let Some(m) = a.max_dim {
-        if m < 2 {
-            bail!("--max-dim: must be at least 2");
-        }
-    }
-    let t = Instant::now();
-    let block = Block::new(&model.lattice, cells, boundary).map_err(|e| {
-        let msg = e.to_string();
-        anyhow::anyhow!("--cells: {msg}")
-    })?;
-    let mat = Matrices::assemble(&block, &model);
-    let assembly = t.elapsed().as_secs_f64();
-    if window.is_none() && a.nev > 2 * mat.n {
-        bail!(
-            "--nev: {} is more than the {} roots of a {}-DOF block",
-            a.nev,
-            2 * mat.n,
-            mat.n
-        );
-    }
-    if a.dense && mat.n > 6000 {
-        bail!(
-            "--dense: the block has {} DOF; the dense path is for up to ~2000",
-            mat.n
-        );
-    }
-    let periodic = boundary.contains(&Boundary::Periodic);
-    let cubic = matches!(
-        model.lattice.kind(),
-        LatticeKind::Fcc | LatticeKind::Bcc | LatticeKind::Sc
-    );
-    let opts = ModeOptions {
-        target,
-        nev: a.nev,
-        window,
-        tol: a.tol,
-        block: a.block,
-        max_dim: a.max_dim,
-        max_restarts: a.max_restarts,
-        dense: a.dense,
-        general: a.general,
-        proportional: model.law.proportional_factor(),
-        // a periodic axis: stars of k (up to 48 = |O_h|); free cubes: small irreps
-        max_cluster: if periodic && cubic { 48 } else { 8 },
-        ..Default::default()
-    };
+    let Prepared {
+        model,
+        block,
+        mat,
+        opts,
+        assembly,
+        ..
+    } = a.search.prepare()?;
+    let (cells, boundary) = (block.cells(), block.boundary());
     let verbose = a.verbose;
     if verbose {
         eprintln!(

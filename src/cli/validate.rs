@@ -1,14 +1,13 @@
 //! `grainwave validate`: a finite block's modes against the unit-cell solver.
 
 use crate::cli::common::{emit, parse_vec3, Format};
-use crate::cli::modes::{parse_boundary, parse_cells, parse_window};
+use crate::cli::modes::Prepared;
 use anyhow::{bail, Result};
 use grainwave::analysis::validate::{cloud, validate_periodic, Searched};
 use grainwave::bloch::sweep::{linspace, straight_line};
 use grainwave::bloch::{BlochSolver, Branch};
-use grainwave::finite::assemble::Matrices;
-use grainwave::finite::block::{Block, Boundary};
-use grainwave::finite::eigs::{solve_modes, ModeOptions};
+use grainwave::finite::block::Boundary;
+use grainwave::finite::eigs::solve_modes;
 use grainwave::io::plot::{Axes, Figure, Series, Style};
 use std::path::PathBuf;
 
@@ -19,25 +18,7 @@ use std::path::PathBuf;
 )]
 pub struct Args {
     #[command(flatten)]
-    pub model: crate::cli::common::ModelArgs,
-    /// Cubic cells NX,NY,NZ (or N).
-    #[arg(long, value_name = "NX,NY,NZ", default_value = "3,3,3")]
-    pub cells: String,
-    /// periodic or free, or one per axis X,Y,Z.
-    #[arg(long, value_name = "periodic|free", default_value = "periodic")]
-    pub boundary: String,
-    /// Target what: the modes nearest it.
-    #[arg(long, value_name = "W0", allow_negative_numbers = true)]
-    pub target: Option<f64>,
-    /// Number of modes (whole degenerate clusters are always returned).
-    #[arg(long, default_value_t = 20)]
-    pub nev: usize,
-    /// All modes with Re what in [A, B] instead of the nearest --nev.
-    #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
-    pub window: Option<String>,
-    /// Convergence tolerance of the eigensolver.
-    #[arg(long, default_value_t = 1e-10)]
-    pub tol: f64,
+    pub search: crate::cli::modes::BlockSearch,
     /// Largest acceptable |w_finite - w_Bloch| / |w_Bloch| (periodic blocks).
     #[arg(long, default_value_t = 1e-9)]
     pub max_rel_error: f64,
@@ -66,25 +47,6 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if a.model.normals.is_some() {
-        bail!("--normals: finite blocks need a cubic lattice; use --lattice fcc|bcc|sc");
-    }
-    let model = a.model.model()?;
-    let cells = parse_cells(&a.cells)?;
-    let boundary = parse_boundary(&a.boundary)?;
-    let window = a.window.as_deref().map(parse_window).transpose()?;
-    let target = match (a.target, window) {
-        (Some(t), _) if t.is_finite() => t,
-        (Some(t), _) => bail!("--target: must be a finite number, got {t}"),
-        (None, Some((lo, hi))) => 0.5 * (lo + hi),
-        (None, None) => bail!("--target: give the target frequency W0 (or a --window A:B)"),
-    };
-    if a.nev == 0 {
-        bail!("--nev: must be at least 1");
-    }
-    if !(a.tol > 0.0 && a.tol < 1.0) {
-        bail!("--tol: must be in (0, 1), got {}", a.tol);
-    }
     if !(a.max_rel_error > 0.0) {
         bail!("--max-rel-error: must be > 0, got {}", a.max_rel_error);
     }
@@ -92,27 +54,16 @@ pub fn run(a: Args) -> Result<()> {
     if dir.iter().all(|v| *v == 0.0) {
         bail!("--dir must not be the zero vector");
     }
-    let block =
-        Block::new(&model.lattice, cells, boundary).map_err(|e| anyhow::anyhow!("--cells: {e}"))?;
-    let mat = Matrices::assemble(&block, &model);
-    if window.is_none() && a.nev > 2 * mat.n {
-        bail!(
-            "--nev: {} is more than the {} roots of a {}-DOF block",
-            a.nev,
-            2 * mat.n,
-            mat.n
-        );
-    }
-    let periodic = boundary.iter().all(|b| *b == Boundary::Periodic);
-    let opts = ModeOptions {
-        target,
-        nev: a.nev,
+    let Prepared {
+        model,
+        block,
+        mat,
+        opts,
         window,
-        tol: a.tol,
-        proportional: model.law.proportional_factor(),
-        max_cluster: if periodic { 48 } else { 16 },
-        ..Default::default()
-    };
+        target,
+        ..
+    } = a.search.prepare()?;
+    let periodic = block.boundary().iter().all(|b| *b == Boundary::Periodic);
     let verbose = a.verbose;
     let sol = solve_modes(&mat, &opts, |s| {
         if verbose {
