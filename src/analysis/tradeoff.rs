@@ -757,30 +757,29 @@ pub fn figure(finite: &[FiniteRow], bloch: &[BlochRow]) -> crate::io::plot::Figu
             }
         })
         .collect();
-    Figure::new(
-        "Speed against accuracy",
-        1,
-        2,
-        vec![
-            Axes {
-                title: "finite periodic FCC block (one line per subspace; tol 1e-4 .. 1e-12)"
-                    .into(),
-                xlabel: "worst relative error vs Bloch".into(),
-                ylabel: "time [s]".into(),
-                xlog: true,
-                ylog: true,
-                series: fin,
-                ..Default::default()
-            },
-            Axes {
-                title: "Bloch paths on the reference k-points (both law groups)".into(),
-                xlabel: "worst relative error vs 60-digit reference".into(),
-                ylabel: "microseconds per k-point".into(),
-                xlog: true,
-                ylog: true,
-                series: blo,
-                ..Default::default()
-            },
-        ],
-    )
+    let finite = Axes {
+        title: "finite periodic FCC block (one line per subspace; tol 1e-4 .. 1e-12)".into(),
+        xlabel: "worst relative error vs Bloch".into(),
+        ylabel: "time [s]".into(),
+        xlog: true,
+        ylog: true,
+        series: fin,
+        ..Default::default()
+    };
+    let bloch = Axes {
+        title: "Bloch paths on the reference k-points (both law groups)".into(),
+        xlabel: "worst relative error vs 60-digit reference".into(),
+        ylabel: "microseconds per k-point".into(),
+        xlog: true,
+        ylog: true,
+        series: blo,
+        ..Default::default()
+    };
+    // only the parts that were measured (--skip-finite / --skip-bloch leave a part empty)
+    let panels: Vec<Axes> = [finite, bloch]
+        .into_iter()
+        .filter(|a| !a.series.is_empty())
+        .collect();
+    let n = panels.len().max(1);
+    Figure::new("Speed against accuracy", 1, n, panels)
 }
