@@ -164,3 +164,59 @@ fn time_integration_recovers_the_modal_frequency() {
         );
     }
 }
+
+/// What the options imply is said, not left implicit: a window overrides nev, and a loose
+/// tolerance does not guarantee whole clusters.
+#[test]
+fn solver_says_what_its_options_mean() {
+    let m = model(Lattice::sc());
+    let block = Block::uniform(&m.lattice, [3, 3, 3], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let w = solve_modes(
+        &mat,
+        &ModeOptions {
+            target: 1.0,
+            window: Some((0.5, 1.5)),
+            ..Default::default()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert!(
+        w.messages.iter().any(|s| s.contains("nev is not used")),
+        "{:?}",
+        w.messages
+    );
+    assert!(w
+        .modes
+        .iter()
+        .all(|md| md.omega.re >= 0.5 && md.omega.re <= 1.5));
+    let loose = solve_modes(
+        &mat,
+        &ModeOptions {
+            target: 1.0,
+            nev: 6,
+            tol: 1e-4,
+            ..Default::default()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert!(
+        loose.messages.iter().any(|s| s.contains("loose")),
+        "{:?}",
+        loose.messages
+    );
+    let tight = solve_modes(
+        &mat,
+        &ModeOptions {
+            target: 1.0,
+            nev: 6,
+            tol: 1e-10,
+            ..Default::default()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert!(!tight.messages.iter().any(|s| s.contains("loose")));
+}

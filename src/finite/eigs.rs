@@ -381,10 +381,26 @@ pub fn solve_modes(
         }
         return solve_dense(mat, o);
     }
-    match o.proportional {
+    let mut sol = match o.proportional {
         Some(c) if !o.general => solve_proportional(mat, o, c, &mut log),
         _ => solve_qep(mat, o, &mut log),
+    }?;
+    // say what the options mean for the answer, rather than leave it implicit
+    if o.window.is_some() {
+        let m = "a window was given: every mode with Re w in it is returned, nev is not used"
+            .to_string();
+        log(&m);
+        sol.messages.push(m);
     }
+    if o.tol > 1e-6 {
+        let m = format!(
+            "tol = {:.0e} is loose: modes are accurate to about tol^2, but members of degenerate clusters can be missed; use tol <= 1e-6 where completeness matters",
+            o.tol
+        );
+        log(&m);
+        sol.messages.push(m);
+    }
+    Ok(sol)
 }
 
 fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
