@@ -16,7 +16,6 @@ use crate::error::{Error, Result};
 use crate::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions};
 use crate::model::{ContactLaw, Lattice, LatticeKind, Model};
 use crate::qep::omega_from_lambda;
-use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::time::Instant;
 
@@ -50,55 +49,7 @@ fn fro(a: &[Vec<f64>]) -> f64 {
     a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt()
 }
 
-/// All 2n eigenpairs of the companion linearisation with lambda = gamma mu.
-fn companion_gamma(
-    m: &[f64],
-    d: &[Vec<f64>],
-    k: &[Vec<f64>],
-    gamma: f64,
-) -> Result<Vec<(C64, Vec<C64>)>> {
-    let n = m.len();
-    let a = Mat::<f64>::from_fn(2 * n, 2 * n, |i, j| {
-        if i < n {
-            if j == i + n {
-                1.0
-            } else {
-                0.0
-            }
-        } else {
-            let r = i - n;
-            if j < n {
-                -k[r][j] / (m[r] * gamma * gamma)
-            } else {
-                -d[r][j - n] / (m[r] * gamma)
-            }
-        }
-    });
-    let eig = a
-        .eigen()
-        .map_err(|e| Error::Numerical(format!("dense eigensolver: {e:?}")))?;
-    let s = eig.S();
-    let u = eig.U();
-    Ok((0..2 * n)
-        .map(|j| {
-            let mu = s.column_vector()[j];
-            let mu = C64::new(mu.re, mu.im);
-            let top: Vec<C64> = (0..n)
-                .map(|i| C64::new(u[(i, j)].re, u[(i, j)].im))
-                .collect();
-            let nt: f64 = top.iter().map(|v| v.norm_sqr()).sum();
-            // the top half is x; where it is tiny (huge roots), the bottom half / mu
-            let x = if nt < 1e-20 && mu.norm() > 0.0 {
-                (0..n)
-                    .map(|i| C64::new(u[(i + n, j)].re, u[(i + n, j)].im) / mu)
-                    .collect()
-            } else {
-                top
-            };
-            (mu * gamma, x)
-        })
-        .collect())
-}
+use crate::qep::linearize::companion_eig_gamma as companion_gamma;
 
 /// The companion linearisation of lambda^2 M + lambda D + K (M diagonal) with the given
 /// scaling; (lambda, x) pairs. Same algorithm as `companion_eig`, with the scaling a choice.

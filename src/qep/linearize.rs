@@ -11,12 +11,23 @@ use num_complex::Complex64 as C64;
 /// All 2n eigenpairs (lambda, x) of a real QEP with diagonal M (x: the top half of the
 /// linearisation's eigenvector).
 pub fn companion_eig(m: &[f64], d: &[Vec<f64>], k: &[Vec<f64>]) -> Result<Vec<(C64, Vec<C64>)>> {
-    let n = m.len();
     let fro = |a: &[Vec<f64>]| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
     let nm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
     let nk = fro(k);
     let gamma = if nk > 0.0 { (nk / nm).sqrt() } else { 1.0 };
-    // lambda = gamma mu: mu [x; mu x] = [[0, I], [-M^-1 K / gamma^2, -M^-1 D / gamma]] [x; mu x]
+    companion_eig_gamma(m, d, k, gamma)
+}
+
+/// All 2n eigenpairs (lambda, x) of the companion linearisation scaled by lambda = gamma mu
+/// (gamma = 1: unscaled; the scaling studies of `analysis::tradeoff` use other gammas).
+pub fn companion_eig_gamma(
+    m: &[f64],
+    d: &[Vec<f64>],
+    k: &[Vec<f64>],
+    gamma: f64,
+) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = m.len();
+    // mu [x; mu x] = [[0, I], [-M^-1 K / gamma^2, -M^-1 D / gamma]] [x; mu x]
     let a = Mat::<f64>::from_fn(2 * n, 2 * n, |i, j| {
         if i < n {
             if j == i + n {
@@ -41,25 +52,20 @@ pub fn companion_eig(m: &[f64], d: &[Vec<f64>], k: &[Vec<f64>]) -> Result<Vec<(C
     let mut out = Vec::with_capacity(2 * n);
     for j in 0..2 * n {
         let mu = s.column_vector()[j];
-        let lambda = C64::new(mu.re * gamma, mu.im * gamma);
-        // the top half is x; if it is tiny (mu ~ infinite is impossible: M is invertible) use
-        // the bottom half / mu
-        let mut x: Vec<C64> = (0..n)
-            .map(|i| {
-                let v = u[(i, j)];
-                C64::new(v.re, v.im)
-            })
+        let mu = C64::new(mu.re, mu.im);
+        // the top half is x; where it is tiny (huge roots) use the bottom half / mu
+        let top: Vec<C64> = (0..n)
+            .map(|i| C64::new(u[(i, j)].re, u[(i, j)].im))
             .collect();
-        let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum();
-        if nx < 1e-20 && mu.norm() > 0.0 {
-            x = (0..n)
-                .map(|i| {
-                    let v = u[(i + n, j)];
-                    C64::new(v.re, v.im) / C64::new(mu.re, mu.im)
-                })
-                .collect();
-        }
-        out.push((lambda, x));
+        let nt: f64 = top.iter().map(|v| v.norm_sqr()).sum();
+        let x = if nt < 1e-20 && mu.norm() > 0.0 {
+            (0..n)
+                .map(|i| C64::new(u[(i + n, j)].re, u[(i + n, j)].im) / mu)
+                .collect()
+        } else {
+            top
+        };
+        out.push((mu * gamma, x));
     }
     Ok(out)
 }
