@@ -17,7 +17,7 @@
 //! imaginary axis; a free mode (K U = D U = 0) has w = 0 twice.
 
 use crate::bloch::branches::{classify, Branch};
-use crate::bloch::matrices::{hermitian_matrices, BlochQep, CMat6};
+use crate::bloch::matrices::{BlochQep, CMat6};
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::qep::cabs;
@@ -132,6 +132,20 @@ pub(crate) struct RawMode {
     pub slow: (C64, CVec6),
     pub fast: (C64, CVec6),
     pub overdamped: bool,
+    /// [`residual`] of `slow` when the solver already knows it (NaN otherwise): the checks
+    /// and the reported backward error reuse it instead of recomputing.
+    pub slow_residual: f64,
+}
+
+impl RawMode {
+    /// The residual of the slow root, computed only if not known.
+    fn slow_residual(&self, q: &BlochQep) -> f64 {
+        if self.slow_residual.is_nan() {
+            residual(q, self.slow.0, &self.slow.1)
+        } else {
+            self.slow_residual
+        }
+    }
 }
 
 fn conj6(x: &CVec6) -> CVec6 {
@@ -144,12 +158,14 @@ fn real6(col: impl Fn(usize) -> f64) -> CVec6 {
 
 /// Builds a mode from one polished root: conjugate partner if complex, otherwise the other
 /// real root of the functional, refined.
-fn mode_from_root(q: &BlochQep, l: C64, x: CVec6) -> RawMode {
+/// `res` is the residual of (l, x) (the conjugate pair has the same one).
+fn mode_from_root(q: &BlochQep, l: C64, x: CVec6, res: f64) -> RawMode {
     if l.im > 0.0 {
         return RawMode {
             slow: (l, x),
             fast: (l.conj(), conj6(&x)),
             overdamped: false,
+            slow_residual: res,
         };
     }
     if l.im < 0.0 {
@@ -157,6 +173,7 @@ fn mode_from_root(q: &BlochQep, l: C64, x: CVec6) -> RawMode {
             slow: (l.conj(), conj6(&x)),
             fast: (l, x),
             overdamped: false,
+            slow_residual: res,
         };
     }
     let (_, other) = functional_roots(q, &x, l);
@@ -178,6 +195,7 @@ fn mode_from_root(q: &BlochQep, l: C64, x: CVec6) -> RawMode {
         slow,
         fast,
         overdamped: true,
+        slow_residual: f64::NAN,
     }
 }
 
@@ -210,6 +228,7 @@ fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
                     slow: (r1, x),
                     fast: (r2, conj6(&x)),
                     overdamped: false,
+                    slow_residual: f64::NAN,
                 }
             } else {
                 let (s, f) = if cabs(r1) <= cabs(r2) {
@@ -221,6 +240,7 @@ fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
                     slow: (s, x),
                     fast: (f, x),
                     overdamped: true,
+                    slow_residual: f64::NAN,
                 }
             }
         })
@@ -274,6 +294,9 @@ fn damping_adapted(q: &BlochQep, mu: &[f64; 6], xs: &mut [CVec6; 6]) {
 }
 
 fn general_path(q: &BlochQep) -> Vec<RawMode> {
+    // full-accuracy Jacobi even for start vectors: at tiny k a start accurate only to 1e-8
+    // lets the iteration settle on roots whose Im w is off by 1e-9 relative (measured on the
+    // reference set)
     let (mu, mut xs) = undamped_modes(q);
     damping_adapted(q, &mu, &mut xs);
     let mut modes: Vec<RawMode> = (0..6)
@@ -282,7 +305,7 @@ fn general_path(q: &BlochQep) -> Vec<RawMode> {
             // modal guess: the Rayleigh functional of the undamped vector
             let (g, _) = functional_roots(q, &x, C64::new(0.0, 1.0));
             let p = polish(q, g, &x, 12);
-            mode_from_root(q, p.lambda, p.x)
+            mode_from_root(q, p.lambda, p.x, p.residual)
         })
         .collect();
     refine_clusters(q, &mut modes, &xs);
@@ -329,7 +352,7 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
             lbar += modes[j].slow.0;
         }
         lbar /= members.len() as f64;
-        let mut new: Vec<(C64, CVec6)> = Vec::new();
+        let mut new: Vec<(C64, CVec6, f64)> = Vec::new();
         let mut found: Vec<CVec6> = Vec::new();
         for (t, &j) in members.iter().enumerate() {
             let start = if starts.len() == n {
@@ -338,32 +361,34 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
                 starts[t % starts.len()]
             };
             let p = polish_against(q, modes[j].slow.0, &start, &found, 12);
-            if residual(q, p.lambda, &p.x) > 1e-13 || q.mass_form(&p.x) == 0.0 {
+            if p.residual > 1e-13 || q.mass_form(&p.x) == 0.0 {
                 if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
                     eprintln!(
                         "cluster at {} not exact: residual {:e}",
                         modes[j].slow.0,
-                        residual(q, p.lambda, &p.x)
+                        p.residual
                     );
                 }
                 new.clear();
                 break; // not an exact cluster: leave the individually polished pairs
             }
             found.push(p.x);
-            new.push((p.lambda, p.x));
+            new.push((p.lambda, p.x, p.residual));
         }
         if new.len() != members.len() {
             continue;
         }
-        for (&j, (l, x)) in members.iter().zip(new) {
+        for (&j, (l, x, res)) in members.iter().zip(new) {
             let m = &mut modes[j];
             if m.overdamped {
                 m.slow = (l, x);
+                m.slow_residual = res;
             } else {
                 *m = RawMode {
                     slow: (l, x),
                     fast: (l.conj(), conj6(&x)),
                     overdamped: false,
+                    slow_residual: res,
                 };
             }
         }
@@ -400,13 +425,14 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
                     slow: (l, x6),
                     fast: (l.conj(), conj6(&x6)),
                     overdamped: false,
+                    slow_residual: f64::NAN,
                 });
             } else {
                 reals.push((l, x6));
             }
         } else if was_complex {
             // a complex pair that refines onto the real axis: both roots of its functional
-            let m = mode_from_root(q, l, x6);
+            let m = mode_from_root(q, l, x6, f64::NAN);
             reals.push(m.slow);
             reals.push(m.fast);
         } else {
@@ -448,6 +474,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
             slow: *s,
             fast: fast[best.0],
             overdamped: true,
+            slow_residual: f64::NAN,
         });
     }
     Ok(modes)
@@ -488,9 +515,16 @@ fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
     for m in modes {
         for (idx, (l, x)) in [m.slow, m.fast].into_iter().enumerate() {
             // the conjugate partner of an underdamped root has the same residual
+            let res = || {
+                if idx == 0 {
+                    m.slow_residual(q)
+                } else {
+                    residual(q, l, &x)
+                }
+            };
             let check = idx == 0 || m.overdamped;
-            if !(l.re.is_finite() && l.im.is_finite()) || (check && residual(q, l, &x) > 1e-11) {
-                return Some(format!("root {l} has residual {:e}", residual(q, l, &x)));
+            if !(l.re.is_finite() && l.im.is_finite()) || (check && res() > 1e-11) {
+                return Some(format!("root {l} has residual {:e}", res()));
             }
             s1 += l;
             s2 += l * l;
@@ -591,30 +625,28 @@ impl BlochSolver {
         let (raw, path, verified) = self.raw_modes(&q)?;
         let dir = label_direction(rk, direction);
         let labels = classify(&q, &raw, dir);
-        let (kbar, dbar) = hermitian_matrices(&self.model, rk);
-        let mut modes: Vec<Mode> = raw
-            .iter()
-            .zip(labels)
-            .map(|(r, branch)| {
-                let root = make_root(&q, &kbar, &dbar, r.slow);
-                let partner = if r.overdamped {
-                    make_root(&q, &kbar, &dbar, r.fast)
-                } else {
-                    // exact conjugate partner: same backward error
-                    Root {
-                        omega: omega_from_lambda(r.fast.0),
-                        vector: original_vector(&r.fast.1),
-                        backward_error: root.backward_error,
-                    }
-                };
+        let mut modes: Vec<Mode> = Vec::with_capacity(6);
+        for (r, branch) in raw.iter().zip(labels) {
+            let root = make_root(r.slow, r.slow_residual(&q));
+            let partner = if r.overdamped {
+                make_root(r.fast, residual(&q, r.fast.0, &r.fast.1))
+            } else {
+                // exact conjugate partner: same backward error
+                Root {
+                    omega: omega_from_lambda(r.fast.0),
+                    vector: original_vector(&r.fast.1),
+                    backward_error: root.backward_error,
+                }
+            };
+            modes.push(
                 Mode {
                     branch,
                     root,
                     partner,
                     overdamped: r.overdamped,
-                }
-            })
-            .collect();
+                },
+            );
+        }
         modes.sort_by(|a, b| {
             a.branch
                 .order()
@@ -654,12 +686,18 @@ fn original_vector(x: &CVec6) -> CVec6 {
     u
 }
 
-fn make_root(q: &BlochQep, kbar: &CMat6, dbar: &CMat6, (l, x): (C64, CVec6)) -> Root {
-    let u = original_vector(&x);
+/// The reported root with its backward error on the original Hermitian matrices of eq. 4-5.
+///
+/// The real form is the exact congruence T^H Kbar T, T = diag(I, jI) (multiplying by j only
+/// swaps real and imaginary parts, so the entries are bitwise those of Kbar), T is unitary and
+/// diagonal, and U = T x: hence ||Q_herm(w) U|| = ||Q_real(lambda) x|| and the Frobenius norms
+/// agree. The residual is therefore evaluated on the real form, where the norms are cached.
+/// `res` is [`residual`] of (l, x).
+fn make_root((l, x): (C64, CVec6), res: f64) -> Root {
     Root {
         omega: omega_from_lambda(l),
-        vector: u,
-        backward_error: hermitian_backward_error(&q.m, kbar, dbar, omega_from_lambda(l), &u),
+        vector: original_vector(&x),
+        backward_error: res,
     }
 }
 
@@ -688,5 +726,41 @@ pub fn hermitian_backward_error(
         0.0
     } else {
         nr.sqrt() / den
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bloch::matrices::hermitian_matrices;
+    use crate::model::{ContactLaw, Lattice};
+
+    /// The reported backward error (real form, cached norms) is the backward error on the
+    /// original Hermitian Kbar, Dbar of eq. 4-5: checked on perturbed pairs, where it is far
+    /// above rounding and the two evaluations must agree to rounding.
+    #[test]
+    fn real_form_backward_error_is_the_hermitian_one() {
+        let model = Model::new(
+            Lattice::bcc(),
+            ContactLaw::nondimensional(0.07, 0.6, 0.3).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        for k in [[0.3, -0.2, 0.9], [1e-4, 2e-4, -3e-4], [1.2, 0.4, 0.0]] {
+            let q = BlochQep::new(&model, k);
+            let (kbar, dbar) = hermitian_matrices(&model, k);
+            for (i, m) in general_path(&q).iter().enumerate() {
+                let (l, mut x) = m.slow;
+                let l = l * (1.0 + 1e-7 * (i + 1) as f64);
+                x[i % 6] += C64::new(1e-6, -2e-6);
+                let root = make_root((l, x), residual(&q, l, &x));
+                let direct = hermitian_backward_error(&q.m, &kbar, &dbar, root.omega, &root.vector);
+                assert!(direct > 1e-12);
+                // the residual is a cancelling sum of O(1) terms: agreement to rounding
+                // (a few eps), i.e. ~1e-10 relative at this size
+                let diff = (root.backward_error - direct).abs();
+                assert!(diff < 1e-15, "k {k:?}: {} vs {direct}", root.backward_error);
+            }
+        }
     }
 }

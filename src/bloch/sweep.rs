@@ -86,22 +86,6 @@ impl BlochSolver {
     }
 }
 
-fn m_overlap(q: f64, a: &[C64; 6], b: &[C64; 6]) -> f64 {
-    let mut s = C64::new(0.0, 0.0);
-    let (mut na, mut nb) = (0.0, 0.0);
-    for i in 0..6 {
-        let w = if i < 3 { 1.0 } else { q };
-        s += a[i].conj() * b[i] * w;
-        na += w * a[i].norm_sqr();
-        nb += w * b[i].norm_sqr();
-    }
-    if na == 0.0 || nb == 0.0 {
-        0.0
-    } else {
-        s.norm_sqr() / (na * nb)
-    }
-}
-
 /// Splits a list of wave vectors into straight segments (a path through symmetry points turns
 /// at each point) and follows branches inside each one, starting from its end nearer Gamma, where
 /// the energy classification is cleanest. Labels are not carried around corners: a sheet that
@@ -131,35 +115,44 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
         }
     }
     breaks.push(n - 1);
+    if breaks.len() == 2 {
+        orient_and_follow(points, q);
+        return;
+    }
     // each segment starts from the points' own labels (a corner is shared by two segments)
     let own: Vec<Vec<crate::bloch::solve::Mode>> = points.iter().map(|p| p.modes.clone()).collect();
     for w in breaks.windows(2).rev() {
         let (a, b) = (w[0], w[1]);
         let seg = &mut points[a..=b];
         for (p, o) in seg.iter_mut().zip(&own[a..=b]) {
-            p.modes = o.clone();
+            p.modes.clone_from(o);
         }
-        let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
-        if norm(seg[seg.len() - 1].k) < norm(seg[0].k) {
-            seg.reverse();
-            follow_branches(seg, q);
-            seg.reverse();
-        } else {
-            follow_branches(seg, q);
-        }
+        orient_and_follow(seg, q);
     }
 }
 
-/// Clusters of coincident modes at one point (both roots of the modes agree).
-fn point_clusters(p: &BlochPoint) -> Vec<usize> {
-    let n = p.modes.len();
-    let mut cl: Vec<usize> = (0..n).collect();
-    for a in 0..n {
+/// Follows one straight segment from its end nearer Gamma.
+fn orient_and_follow(seg: &mut [BlochPoint], q: f64) {
+    let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
+    if norm(seg[seg.len() - 1].k) < norm(seg[0].k) {
+        seg.reverse();
+        follow_branches(seg, q);
+        seg.reverse();
+    } else {
+        follow_branches(seg, q);
+    }
+}
+
+/// Clusters of coincident modes at one point (both roots of the modes agree): each mode's
+/// entry is the first member of its cluster.
+fn point_clusters(p: &BlochPoint) -> [usize; 6] {
+    let mut cl = [0, 1, 2, 3, 4, 5];
+    let close = |x: C64, y: C64| {
+        let sc = cabs(x).max(cabs(y));
+        cabs(x - y) <= 1e-9 * sc || sc == 0.0
+    };
+    for a in 0..6 {
         for b in 0..a {
-            let close = |x: C64, y: C64| {
-                let sc = cabs(x).max(cabs(y));
-                cabs(x - y) <= 1e-9 * sc || sc == 0.0
-            };
             if close(p.modes[a].root.omega, p.modes[b].root.omega)
                 && close(p.modes[a].partner.omega, p.modes[b].partner.omega)
             {
@@ -167,8 +160,7 @@ fn point_clusters(p: &BlochPoint) -> Vec<usize> {
             }
         }
     }
-    // canonical: each mode points at the first member of its cluster
-    for a in 0..n {
+    for a in 0..6 {
         let mut r = cl[a];
         while cl[r] != r {
             r = cl[r];
@@ -178,6 +170,34 @@ fn point_clusters(p: &BlochPoint) -> Vec<usize> {
     cl
 }
 
+/// Greedy matching in descending score order (ties: first candidate wins), the candidates
+/// being (score, slot, target) triples; `take` accepts or rejects a candidate given the state,
+/// and the scan ends after `need` acceptances. Equivalent to a stable sort followed by a scan,
+/// without the sort.
+fn greedy<const N: usize>(
+    cands: &[(f64, usize, usize); N],
+    len: usize,
+    need: usize,
+    mut take: impl FnMut(usize, usize) -> bool,
+) {
+    let mut used = [false; N];
+    let mut taken = 0;
+    while taken < need {
+        let mut best: Option<usize> = None;
+        for i in 0..len {
+            if !used[i] && best.is_none_or(|b| cands[i].0 > cands[b].0) {
+                best = Some(i);
+            }
+        }
+        let Some(b) = best else { return };
+        used[b] = true;
+        // candidates that are rejected now stay rejected (the state only fills up)
+        if take(cands[b].1, cands[b].2) {
+            taken += 1;
+        }
+    }
+}
+
 /// Relabels the points so that labels follow the eigenvectors along the sweep.
 ///
 /// Each of the six branches keeps a reference eigenvector, updated only at points where that
@@ -185,148 +205,147 @@ fn point_clusters(p: &BlochPoint) -> Vec<usize> {
 /// eigensolver's basis of the cluster is arbitrary, so matching through it would scramble the
 /// branches. Labels born inside a degenerate cluster (e.g. the acoustic triple at Gamma) are
 /// provisional until the first point where the cluster has split; there the point's own
-/// energy classification decides among them.
+/// energy classification decides among them. Allocation-free: sweeps run it on every point.
 pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
+    const N: usize = 6;
     let Some(first) = points.first() else { return };
-    if first.modes.len() != 6 {
+    if first.modes.len() != N {
         return;
     }
+    let w = [1.0, 1.0, 1.0, q, q, q];
+    // M-normalised copy: overlaps become one inner product each
+    let mnorm = |v: &[C64; 6]| -> [C64; 6] {
+        let s: f64 = (0..6).map(|i| w[i] * v[i].norm_sqr()).sum::<f64>().sqrt();
+        if s > 0.0 {
+            v.map(|c| c / s)
+        } else {
+            *v
+        }
+    };
     let cl0 = point_clusters(first);
-    let mut labels: Vec<Branch> = first.modes.iter().map(|m| m.branch).collect();
-    let mut refs: Vec<[C64; 6]> = first.modes.iter().map(|m| m.root.vector).collect();
+    let mut labels: [Branch; N] = std::array::from_fn(|s| first.modes[s].branch);
+    let mut refs: [[C64; 6]; N] = std::array::from_fn(|s| mnorm(&first.modes[s].root.vector));
     // provisional group of each slot (Some(cluster id) while it has not split)
-    let mut provisional: Vec<Option<usize>> = (0..6)
-        .map(|s| {
-            if cl0.iter().filter(|&&c| c == cl0[s]).count() > 1 {
-                Some(cl0[s])
-            } else {
-                None
-            }
-        })
-        .collect();
-    for i in 1..points.len() {
-        let cur = &mut points[i];
-        if cur.modes.len() != 6 {
+    let mut provisional: [Option<usize>; N] = std::array::from_fn(|s| {
+        (cl0.iter().filter(|&&c| c == cl0[s]).count() > 1).then_some(cl0[s])
+    });
+    for cur in points[1..].iter_mut() {
+        if cur.modes.len() != N {
             continue;
         }
         let cl = point_clusters(cur);
-        let n = 6;
-        // M-normalised copies: overlaps become one inner product each
-        let mnorm = |v: &[C64; 6]| -> [C64; 6] {
-            let s: f64 = (0..6)
-                .map(|i| if i < 3 { 1.0 } else { q } * v[i].norm_sqr())
-                .sum::<f64>()
-                .sqrt();
-            if s > 0.0 {
-                v.map(|c| c / s)
-            } else {
-                *v
+        let cv: [[C64; 6]; N] = std::array::from_fn(|b| mnorm(&cur.modes[b].root.vector));
+        // |<ref_s, cur_b>_M|^2 for every slot and mode
+        let mut ov = [[0.0; N]; N];
+        for s in 0..N {
+            for b in 0..N {
+                let mut acc = C64::new(0.0, 0.0);
+                for i in 0..6 {
+                    acc += refs[s][i].conj() * cv[b][i] * w[i];
+                }
+                ov[s][b] = acc.norm_sqr();
             }
-        };
-        let cv: Vec<[C64; 6]> = cur.modes.iter().map(|m| mnorm(&m.root.vector)).collect();
-        let rv: Vec<[C64; 6]> = refs.iter().map(mnorm).collect();
-        let ov = |a: &[C64; 6], b: &[C64; 6]| -> f64 {
-            let mut s = C64::new(0.0, 0.0);
-            for i in 0..6 {
-                s += a[i].conj() * b[i] * if i < 3 { 1.0 } else { q };
-            }
-            s.norm_sqr()
-        };
-        // overlap of each slot's reference with each current cluster
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(36);
-        for s in 0..n {
-            for c in 0..n {
+        }
+        // overlap of each slot's reference with each current cluster (sum over members)
+        let mut cands = [(0.0, 0, 0); N * N];
+        let mut len = 0;
+        for s in 0..N {
+            for c in 0..N {
                 if cl[c] != c {
                     continue;
                 }
-                let o: f64 = (0..n)
-                    .filter(|&b| cl[b] == c)
-                    .map(|b| m_overlap(q, &refs[s], &cur.modes[b].root.vector))
-                    .sum();
-                pairs.push((o, s, c));
+                let o: f64 = (0..N).filter(|&b| cl[b] == c).map(|b| ov[s][b]).sum();
+                cands[len] = (o, s, c);
+                len += 1;
             }
         }
-        pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
-        let mut cap: Vec<usize> = (0..n)
-            .map(|c| cl.iter().filter(|&&x| x == c).count())
-            .collect();
-        let mut slot_cluster = vec![usize::MAX; n];
-        for (_, s, c) in pairs {
+        let mut cap = [0usize; N];
+        for &c in &cl {
+            cap[c] += 1;
+        }
+        let mut slot_cluster = [usize::MAX; N];
+        greedy(&cands, len, N, |s, c| {
             if slot_cluster[s] != usize::MAX || cap[c] == 0 {
-                continue;
+                return false;
             }
             slot_cluster[s] = c;
             cap[c] -= 1;
-        }
+            true
+        });
         // within each current cluster, members to slots by individual overlap
-        let mut member_slot = vec![usize::MAX; n];
-        for c in 0..n {
+        let mut member_slot = [usize::MAX; N];
+        for c in 0..N {
             if cl[c] != c {
                 continue;
             }
-            let slots: Vec<usize> = (0..n).filter(|&s| slot_cluster[s] == c).collect();
-            let members: Vec<usize> = (0..n).filter(|&b| cl[b] == c).collect();
-            let mut sub: Vec<(f64, usize, usize)> = Vec::new();
-            for &s in &slots {
-                for &b in &members {
-                    sub.push((ov(&rv[s], &cv[b]), s, b));
+            let mut sub = [(0.0, 0, 0); N * N];
+            let mut len = 0;
+            let n_slots = (0..N).filter(|&s| slot_cluster[s] == c).count();
+            for s in (0..N).filter(|&s| slot_cluster[s] == c) {
+                for b in (0..N).filter(|&b| cl[b] == c) {
+                    sub[len] = (ov[s][b], s, b);
+                    len += 1;
                 }
             }
-            sub.sort_by(|x, y| y.0.total_cmp(&x.0));
-            let mut used_s = vec![false; n];
-            for (_, s, b) in sub {
+            let mut used_s = [false; N];
+            greedy(&sub, len, n_slots, |s, b| {
                 if used_s[s] || member_slot[b] != usize::MAX {
-                    continue;
+                    return false;
                 }
                 used_s[s] = true;
                 member_slot[b] = s;
-            }
+                true
+            });
         }
         if member_slot.contains(&usize::MAX) {
             continue; // cannot happen with six modes; keep the point's own labels
         }
         // provisional groups that have split here: the point's own labels decide
-        let mut groups: Vec<usize> = provisional.iter().flatten().copied().collect();
-        groups.sort();
-        groups.dedup();
-        for g in groups {
-            let slots: Vec<usize> = (0..n).filter(|&s| provisional[s] == Some(g)).collect();
-            let members: Vec<usize> = (0..n)
-                .filter(|&b| slots.contains(&member_slot[b]))
-                .collect();
+        for g in 0..N {
+            if !provisional.contains(&Some(g)) {
+                continue;
+            }
+            let group: [bool; N] = std::array::from_fn(|s| provisional[s] == Some(g));
+            let in_group = |s: usize| group[s];
+            let n_slots = (0..N).filter(|&s| in_group(s)).count();
+            let members = || (0..N).filter(|&b| in_group(member_slot[b]));
             // split: the group's modes no longer form one cluster
-            let first_cl = members.first().map(|&b| cl[b]);
-            let split =
-                members.len() == slots.len() && members.iter().any(|&b| Some(cl[b]) != first_cl);
+            let first_cl = members().next().map(|b| cl[b]);
+            let split = members().count() == n_slots && members().any(|b| Some(cl[b]) != first_cl);
             if !split {
                 continue;
             }
-            let mut want: Vec<Branch> = slots.iter().map(|&s| labels[s]).collect();
-            let mut have: Vec<Branch> = members.iter().map(|&b| cur.modes[b].branch).collect();
-            want.sort_by_key(|b| b.order());
-            have.sort_by_key(|b| b.order());
+            let mut want = [0usize; 4];
+            let mut have = [0usize; 4];
+            for s in (0..N).filter(|&s| in_group(s)) {
+                want[labels[s].order()] += 1;
+            }
+            for b in members() {
+                have[cur.modes[b].branch.order()] += 1;
+            }
             if want == have {
-                for &b in &members {
+                for b in members() {
                     labels[member_slot[b]] = cur.modes[b].branch;
                 }
             }
-            for &s in &slots {
-                provisional[s] = None;
+            for s in 0..N {
+                if in_group(s) {
+                    provisional[s] = None;
+                }
             }
         }
-        for b in 0..n {
-            let s = member_slot[b];
-            cur.modes[b].branch = labels[s];
+        for b in 0..N {
+            cur.modes[b].branch = labels[member_slot[b]];
         }
-        for b in 0..n {
+        for b in 0..N {
             let s = member_slot[b];
             // references move on where the branch is not degenerate, or degenerate only with
             // its own kind (a symmetric TA or TO pair): never through a mixed crossing
-            let same_kind = (0..n)
+            let same_kind = (0..N)
                 .filter(|&o| cl[o] == cl[b])
                 .all(|o| cur.modes[o].branch == cur.modes[b].branch);
             if same_kind && provisional[s].is_none() {
-                refs[s] = cur.modes[b].root.vector;
+                refs[s] = cv[b];
             }
         }
         cur.modes.sort_by(|x, y| {

@@ -26,14 +26,27 @@ pub enum Solve6 {
 }
 
 /// Solves A z = b by Gaussian elimination with complete pivoting (6x6, complex).
-pub fn solve6(mut a: [[C64; 6]; 6], mut b: CVec6) -> Solve6 {
+///
+/// Written on split real and imaginary arrays with the pivot's reciprocal formed once per
+/// step: this kernel runs a dozen times per wave vector in the Bloch sweeps.
+pub fn solve6(a: [[C64; 6]; 6], b: CVec6) -> Solve6 {
+    let mut re = [[0.0f64; 6]; 6];
+    let mut im = [[0.0f64; 6]; 6];
+    for i in 0..6 {
+        for j in 0..6 {
+            re[i][j] = a[i][j].re;
+            im[i][j] = a[i][j].im;
+        }
+    }
+    let mut br: [f64; 6] = std::array::from_fn(|i| b[i].re);
+    let mut bi: [f64; 6] = std::array::from_fn(|i| b[i].im);
     let mut colperm = [0usize, 1, 2, 3, 4, 5];
     for k in 0..6 {
         // pivot search over the trailing block
         let (mut pi, mut pj, mut best) = (k, k, -1.0);
         for i in k..6 {
             for j in k..6 {
-                let v = a[i][j].norm_sqr();
+                let v = re[i][j] * re[i][j] + im[i][j] * im[i][j];
                 if v > best {
                     best = v;
                     pi = i;
@@ -41,11 +54,14 @@ pub fn solve6(mut a: [[C64; 6]; 6], mut b: CVec6) -> Solve6 {
                 }
             }
         }
-        a.swap(k, pi);
-        b.swap(k, pi);
+        re.swap(k, pi);
+        im.swap(k, pi);
+        br.swap(k, pi);
+        bi.swap(k, pi);
         if pj != k {
-            for row in a.iter_mut() {
-                row.swap(k, pj);
+            for i in 0..6 {
+                re[i].swap(k, pj);
+                im[i].swap(k, pj);
             }
             colperm.swap(k, pj);
         }
@@ -56,9 +72,9 @@ pub fn solve6(mut a: [[C64; 6]; 6], mut b: CVec6) -> Solve6 {
             for i in (0..k).rev() {
                 let mut s = ZERO;
                 for j in i + 1..=k {
-                    s += a[i][j] * z[j];
+                    s += C64::new(re[i][j], im[i][j]) * z[j];
                 }
-                z[i] = -s / a[i][i];
+                z[i] = -s / C64::new(re[i][i], im[i][i]);
             }
             let mut out = [ZERO; 6];
             for i in 0..6 {
@@ -66,31 +82,36 @@ pub fn solve6(mut a: [[C64; 6]; 6], mut b: CVec6) -> Solve6 {
             }
             return Solve6::Singular(out);
         }
-        let inv = C64::new(1.0, 0.0) / a[k][k];
+        // 1 / pivot = conj(p) / |p|^2
+        let (ir, ii) = (re[k][k] / best, -im[k][k] / best);
+        let (rowr, rowi) = (re[k], im[k]);
         for i in k + 1..6 {
-            let f = a[i][k] * inv;
-            if f == ZERO {
-                continue;
-            }
+            let (ar, ai) = (re[i][k], im[i][k]);
+            let fr = ar * ir - ai * ii;
+            let fi = ar * ii + ai * ir;
             for j in k + 1..6 {
-                let t = a[k][j];
-                a[i][j] -= f * t;
+                re[i][j] -= fr * rowr[j] - fi * rowi[j];
+                im[i][j] -= fr * rowi[j] + fi * rowr[j];
             }
-            let t = b[k];
-            b[i] -= f * t;
+            br[i] -= fr * br[k] - fi * bi[k];
+            bi[i] -= fr * bi[k] + fi * br[k];
         }
     }
-    let mut z = [ZERO; 6];
+    let mut zr = [0.0f64; 6];
+    let mut zi = [0.0f64; 6];
     for i in (0..6).rev() {
-        let mut s = b[i];
+        let (mut sr, mut si) = (br[i], bi[i]);
         for j in i + 1..6 {
-            s -= a[i][j] * z[j];
+            sr -= re[i][j] * zr[j] - im[i][j] * zi[j];
+            si -= re[i][j] * zi[j] + im[i][j] * zr[j];
         }
-        z[i] = s / a[i][i];
+        let d = re[i][i] * re[i][i] + im[i][i] * im[i][i];
+        zr[i] = (sr * re[i][i] + si * im[i][i]) / d;
+        zi[i] = (si * re[i][i] - sr * im[i][i]) / d;
     }
     let mut out = [ZERO; 6];
     for i in 0..6 {
-        out[colperm[i]] = z[i];
+        out[colperm[i]] = C64::new(zr[i], zi[i]);
     }
     Solve6::Solved(out)
 }
@@ -278,7 +299,13 @@ pub struct Polished {
     pub lambda: C64,
     pub x: CVec6,
     pub iterations: usize,
+    /// [`residual`] of (lambda, x).
+    pub residual: f64,
 }
+
+/// A residual at the rounding floor of the 6x6 QEP: the pair is an exact eigenpair of a
+/// problem within a few ulps of this one, so another inverse-iteration step cannot improve it.
+pub const RESIDUAL_FLOOR: f64 = 4.0 * f64::EPSILON;
 
 /// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
 /// Converges quadratically near a simple root; stops at working accuracy.
@@ -320,12 +347,14 @@ pub fn polish_against(
     m_orthogonalize(q, &mut x, against);
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
+    let mut res = residual(q, l, &x);
     // an exact eigenpair (free modes, exactly singular Q) needs no refinement
-    if residual(q, l, &x) <= 2.0 * f64::EPSILON {
+    if res <= 2.0 * f64::EPSILON {
         return Polished {
             lambda: l,
             x,
             iterations: 0,
+            residual: res,
         };
     }
     let mut it = 0;
@@ -362,7 +391,13 @@ pub fn polish_against(
         let dl = (ln - l).norm_sqr().sqrt();
         x = xn;
         l = ln;
-        if dl <= 4.0 * f64::EPSILON * l.norm_sqr().sqrt() {
+        res = residual(q, l, &x);
+        // converged: the root stopped moving, or the pair is backward stable to the rounding
+        // floor after a step so small (<= 1e-8 |l|) that quadratic convergence leaves nothing
+        // for the next one (the modal start usually gets there in one step, and the confirming
+        // solve would cost more than the residual)
+        let al = l.norm_sqr().sqrt();
+        if dl <= 4.0 * f64::EPSILON * al || (res <= RESIDUAL_FLOOR && dl <= 1e-8 * al) {
             break;
         }
     }
@@ -370,6 +405,7 @@ pub fn polish_against(
         lambda: l,
         x,
         iterations: it,
+        residual: res,
     }
 }
 
