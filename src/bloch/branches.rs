@@ -83,11 +83,11 @@ pub fn energy_split(q: &BlochQep, x: &[C64; 6], dir: [f64; 3]) -> [f64; 4] {
     ]
 }
 
-/// Groups of indices whose reported roots coincide (relative 1e-9, or both exactly zero).
-pub(crate) fn clusters(modes: &[RawMode]) -> Vec<Vec<usize>> {
-    let n = modes.len();
-    let mut group: Vec<usize> = (0..n).collect();
-    for i in 0..n {
+/// Cluster id of each of the six modes (the first member's index) for reported roots that
+/// coincide (relative 1e-9, or both exactly zero).
+pub(crate) fn cluster_ids(modes: &[RawMode; 6]) -> [usize; 6] {
+    let mut group = [0, 1, 2, 3, 4, 5];
+    for i in 0..6 {
         for j in 0..i {
             // a cluster shares both roots of its modes (a static rotation and a free
             // translation both have a root at 0, but not the same partner)
@@ -105,35 +105,26 @@ pub(crate) fn clusters(modes: &[RawMode]) -> Vec<Vec<usize>> {
             }
         }
     }
-    let mut out: Vec<Vec<usize>> = Vec::new();
-    for i in 0..n {
-        if let Some(c) = out.iter_mut().find(|c| group[c[0]] == group[i]) {
-            c.push(i);
-        } else {
-            out.push(vec![i]);
-        }
-    }
-    out
+    group
 }
 
 /// Cluster-averaged energy splits of the six modes.
-pub(crate) fn scores(q: &BlochQep, modes: &[RawMode], dir: [f64; 3]) -> Vec<[f64; 4]> {
-    let raw: Vec<[f64; 4]> = modes
-        .iter()
-        .map(|m| energy_split(q, &m.slow.1, dir))
-        .collect();
-    let mut out = raw.clone();
-    for c in clusters(modes) {
-        if c.len() > 1 {
+pub(crate) fn scores(q: &BlochQep, modes: &[RawMode; 6], dir: [f64; 3]) -> [[f64; 4]; 6] {
+    let raw: [[f64; 4]; 6] = std::array::from_fn(|i| energy_split(q, &modes[i].slow.1, dir));
+    let group = cluster_ids(modes);
+    let mut out = raw;
+    for i in 0..6 {
+        let members = group.iter().filter(|&&g| g == group[i]).count();
+        if members > 1 {
             let mut mean = [0.0; 4];
-            for &i in &c {
-                for t in 0..4 {
-                    mean[t] += raw[i][t] / c.len() as f64;
+            for (j, r) in raw.iter().enumerate() {
+                if group[j] == group[i] {
+                    for t in 0..4 {
+                        mean[t] += r[t] / members as f64;
+                    }
                 }
             }
-            for &i in &c {
-                out[i] = mean;
-            }
+            out[i] = mean;
         }
     }
     out
@@ -153,48 +144,59 @@ pub fn assign(scores: &[[f64; 4]]) -> Vec<Branch> {
             .collect();
     }
     // choose the three acoustic modes (20 ways); inside each triple the LA (and among the
-    // others the LO) is the one with the largest L - T excess: exact, no search below that
-    let mut best = (f64::NEG_INFINITY, [Branch::TO; 6]);
+    // others the LO) is the one with the largest L - T excess: exact, no search below that.
+    // total = sum_all TO + sum_acoustic (TA - TO) + max LA excess + max LO excess
+    let to_all: f64 = scores.iter().map(|s| s[3]).sum();
+    let gain_a: [f64; 6] = std::array::from_fn(|i| scores[i][1] - scores[i][3]);
+    let la_x: [f64; 6] = std::array::from_fn(|i| scores[i][0] - scores[i][1]);
+    let lo_x: [f64; 6] = std::array::from_fn(|i| scores[i][2] - scores[i][3]);
+    let mut best = (f64::NEG_INFINITY, [0usize; 3], 0usize, 0usize);
     for a in 0..6 {
         for b in a + 1..6 {
             for c in b + 1..6 {
                 let acoustic = [a, b, c];
-                let mut total = 0.0;
-                let mut labels = [Branch::TO; 6];
-                let (mut la, mut la_gain) = (a, f64::NEG_INFINITY);
-                let (mut lo, mut lo_gain) = (0, f64::NEG_INFINITY);
-                for i in 0..6 {
-                    let s = &scores[i];
-                    if acoustic.contains(&i) {
-                        total += s[1];
-                        labels[i] = Branch::TA;
-                        if s[0] - s[1] > la_gain {
-                            la_gain = s[0] - s[1];
-                            la = i;
-                        }
-                    } else {
-                        total += s[3];
-                        if s[2] - s[3] > lo_gain {
-                            lo_gain = s[2] - s[3];
-                            lo = i;
-                        }
+                // first maximum wins ties, as in a scan in index order
+                let mut la = a;
+                for &i in &[b, c] {
+                    if la_x[i] > la_x[la] {
+                        la = i;
                     }
                 }
-                total += la_gain + lo_gain;
-                labels[la] = Branch::LA;
-                labels[lo] = Branch::LO;
+                let mut lo = usize::MAX;
+                for i in 0..6 {
+                    if i != a && i != b && i != c && (lo == usize::MAX || lo_x[i] > lo_x[lo]) {
+                        lo = i;
+                    }
+                }
+                let total = to_all + gain_a[a] + gain_a[b] + gain_a[c] + la_x[la] + lo_x[lo];
                 if total > best.0 {
-                    best = (total, labels);
+                    best = (total, acoustic, la, lo);
                 }
             }
         }
     }
-    best.1.to_vec()
+    let (_, acoustic, la, lo) = best;
+    let mut labels = [Branch::TO; 6];
+    for i in acoustic {
+        labels[i] = Branch::TA;
+    }
+    labels[la] = Branch::LA;
+    labels[lo] = Branch::LO;
+    labels.to_vec()
 }
 
 /// Branch labels of the six modes at one k.
 pub(crate) fn classify(q: &BlochQep, modes: &[RawMode], dir: [f64; 3]) -> Vec<Branch> {
-    assign(&scores(q, modes, dir))
+    match <&[RawMode; 6]>::try_from(modes) {
+        Ok(six) => assign(&scores(q, six, dir)),
+        // never for a solved point (always six modes): each by its largest part
+        Err(_) => assign(
+            &modes
+                .iter()
+                .map(|m| energy_split(q, &m.slow.1, dir))
+                .collect::<Vec<_>>(),
+        ),
+    }
 }
 
 /// Unit vector along `v` (or z for the zero vector).

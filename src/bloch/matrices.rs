@@ -59,22 +59,38 @@ pub fn cross_matrix(n: [f64; 3]) -> [[f64; 3]; 3] {
     [[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]]
 }
 
-/// Adds 4 * G^T (a nn + b (I - nn)) G for G = [s I, -c N^x] to `out` (the real form of one pair).
-fn add_pair_real(out: &mut Mat6, p: &PairTerm, a: f64, b: f64) {
+/// Adds 4 G^T (a nn + b (I - nn)) G for G = [s I, -c N^x] (the real form of one pair) to K
+/// with (a, b) = (kn, kt) and to D with (dn, dt), upper triangle only (see [`mirror_upper`]):
+///
+/// ```text
+///   [ s^2 S          -s c b N^x    ]      S = a nn + b (I - nn)
+///   [ s c b N^x       c^2 b (I - nn) ]    (N^x)^T = -N^x, so the lower-left block is the
+/// ```                                      transpose of the upper-right one
+fn add_pair_real(k: &mut Mat6, d: &mut Mat6, p: &PairTerm, law: &ContactLaw) {
     let n = p.n;
     let nx = cross_matrix(n);
-    let (s, c) = (p.s, p.c);
-    for i in 0..3 {
-        for j in 0..3 {
-            let nn = n[i] * n[j];
-            let id = if i == j { 1.0 } else { 0.0 };
-            // uu: s^2 S
-            out[i][j] += 4.0 * s * s * (a * nn + b * (id - nn));
-            // u theta: -s c S N^x = -s c b N^x ; theta u: transpose = s c b N^x
-            out[i][j + 3] += -4.0 * s * c * b * nx[i][j];
-            out[i + 3][j] += 4.0 * s * c * b * nx[i][j];
-            // theta theta: c^2 (N^x)^T S N^x = c^2 b (I - nn)
-            out[i + 3][j + 3] += 4.0 * c * c * b * (id - nn);
+    let (ss, sc, cc) = (4.0 * p.s * p.s, 4.0 * p.s * p.c, 4.0 * p.c * p.c);
+    for (out, a, b) in [(k, law.kn, law.kt), (d, law.dn, law.dt)] {
+        let (sa, sb, scb, ccb) = (ss * a, ss * b, sc * b, cc * b);
+        for i in 0..3 {
+            for j in i..3 {
+                let nn = n[i] * n[j];
+                let t = if i == j { 1.0 - nn } else { -nn };
+                out[i][j] += sa * nn + sb * t;
+                out[i + 3][j + 3] += ccb * t;
+            }
+            for j in 0..3 {
+                out[i][j + 3] -= scb * nx[i][j];
+            }
+        }
+    }
+}
+
+/// Fills the lower triangle of a symmetric matrix from its upper triangle.
+fn mirror_upper(a: &mut Mat6) {
+    for i in 0..6 {
+        for j in 0..i {
+            a[i][j] = a[j][i];
         }
     }
 }
@@ -97,9 +113,10 @@ impl BlochQep {
         let mut stiffness = [[0.0; 6]; 6];
         let mut damping = [[0.0; 6]; 6];
         for p in &pairs {
-            add_pair_real(&mut stiffness, p, law.kn, law.kt);
-            add_pair_real(&mut damping, p, law.dn, law.dt);
+            add_pair_real(&mut stiffness, &mut damping, p, &law);
         }
+        mirror_upper(&mut stiffness);
+        mirror_upper(&mut damping);
         let fro = |a: &Mat6| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
         let m = model.mass_diagonal();
         let norms = [
@@ -314,8 +331,8 @@ mod tests {
             for j in 0..6 {
                 let kk = t(i).conj() * kbar[i][j] * t(j);
                 let dd = t(i).conj() * dbar[i][j] * t(j);
-                assert!((kk - C64::new(q.stiffness[i][j], 0.0)).norm() < 1e-14);
-                assert!((dd - C64::new(q.damping[i][j], 0.0)).norm() < 1e-14);
+                assert!((kk - C64::new(q.stiffness[i][j], 0.0)).norm() < 1e-15);
+                assert!((dd - C64::new(q.damping[i][j], 0.0)).norm() < 1e-15);
                 assert_eq!(q.stiffness[i][j], q.stiffness[j][i]);
             }
         }

@@ -365,8 +365,7 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
                 if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
                     eprintln!(
                         "cluster at {} not exact: residual {:e}",
-                        modes[j].slow.0,
-                        p.residual
+                        modes[j].slow.0, p.residual
                     );
                 }
                 new.clear();
@@ -634,18 +633,16 @@ impl BlochSolver {
                 // exact conjugate partner: same backward error
                 Root {
                     omega: omega_from_lambda(r.fast.0),
-                    vector: original_vector(&r.fast.1),
+                    vector: partner_vector(&root.vector),
                     backward_error: root.backward_error,
                 }
             };
-            modes.push(
-                Mode {
-                    branch,
-                    root,
-                    partner,
-                    overdamped: r.overdamped,
-                },
-            );
+            modes.push(Mode {
+                branch,
+                root,
+                partner,
+                overdamped: r.overdamped,
+            });
         }
         modes.sort_by(|a, b| {
             a.branch
@@ -686,12 +683,27 @@ fn original_vector(x: &CVec6) -> CVec6 {
     u
 }
 
+/// The normalised original vector of the conjugate partner (real form conj(x)) from the
+/// normalised original vector U = T x of the root: T conj(x) = S conj(U) with S = diag(I, -I),
+/// and the sign keeps the largest entry (the same index: moduli are unchanged) real positive.
+fn partner_vector(u: &CVec6) -> CVec6 {
+    let mut imax = 0;
+    let mut best = -1.0;
+    for (i, v) in u.iter().enumerate() {
+        if v.norm_sqr() > best {
+            best = v.norm_sqr();
+            imax = i;
+        }
+    }
+    let flip = if imax < 3 { 1.0 } else { -1.0 };
+    std::array::from_fn(|i| u[i].conj() * if i < 3 { flip } else { -flip })
+}
+
 /// The reported root with its backward error on the original Hermitian matrices of eq. 4-5.
 ///
-/// The real form is the exact congruence T^H Kbar T, T = diag(I, jI) (multiplying by j only
-/// swaps real and imaginary parts, so the entries are bitwise those of Kbar), T is unitary and
-/// diagonal, and U = T x: hence ||Q_herm(w) U|| = ||Q_real(lambda) x|| and the Frobenius norms
-/// agree. The residual is therefore evaluated on the real form, where the norms are cached.
+/// The real form is the congruence T^H Kbar T with T = diag(I, jI) unitary and diagonal, and
+/// U = T x: hence ||Q_herm(w) U|| = ||Q_real(lambda) x|| and the Frobenius norms agree (the
+/// two forms are evaluated from the same pair terms and agree to rounding, tested). The residual is therefore evaluated on the real form, where the norms are cached.
 /// `res` is [`residual`] of (l, x).
 fn make_root((l, x): (C64, CVec6), res: f64) -> Root {
     Root {
@@ -738,6 +750,30 @@ mod tests {
     /// The reported backward error (real form, cached norms) is the backward error on the
     /// original Hermitian Kbar, Dbar of eq. 4-5: checked on perturbed pairs, where it is far
     /// above rounding and the two evaluations must agree to rounding.
+    #[test]
+    fn partner_vector_is_the_normalised_conjugate_partner() {
+        let x: CVec6 = [
+            C64::new(0.1, 0.2),
+            C64::new(-0.3, 0.05),
+            C64::new(0.02, -0.01),
+            C64::new(0.4, -0.7),
+            C64::new(0.0, 0.3),
+            C64::new(-0.2, 0.1),
+        ];
+        for x in [x, x.map(|v| v * C64::new(0.0, 3.0)), {
+            let mut y = x;
+            y[3] = C64::new(0.01, 0.0);
+            y
+        }] {
+            let u = original_vector(&x);
+            let want = original_vector(&conj6(&x));
+            let got = partner_vector(&u);
+            for i in 0..6 {
+                assert!((got[i] - want[i]).norm() < 1e-15, "{got:?} vs {want:?}");
+            }
+        }
+    }
+
     #[test]
     fn real_form_backward_error_is_the_hermitian_one() {
         let model = Model::new(

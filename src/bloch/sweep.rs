@@ -213,39 +213,136 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
         return;
     }
     let w = [1.0, 1.0, 1.0, q, q, q];
-    // M-normalised copy: overlaps become one inner product each
-    let mnorm = |v: &[C64; 6]| -> [C64; 6] {
-        let s: f64 = (0..6).map(|i| w[i] * v[i].norm_sqr()).sum::<f64>().sqrt();
-        if s > 0.0 {
-            v.map(|c| c / s)
-        } else {
-            *v
-        }
-    };
     let cl0 = point_clusters(first);
     let mut labels: [Branch; N] = std::array::from_fn(|s| first.modes[s].branch);
-    let mut refs: [[C64; 6]; N] = std::array::from_fn(|s| mnorm(&first.modes[s].root.vector));
+    let mut refs: [[C64; 6]; N] =
+        std::array::from_fn(|s| m_normalised(&first.modes[s].root.vector, &w));
+    // where each reference came from: Some(b) = mode b (in solver order) of the previous point,
+    // whose overlaps with the current point were precomputed in parallel
+    let mut ref_src: [Option<usize>; N] = std::array::from_fn(Some);
     // provisional group of each slot (Some(cluster id) while it has not split)
     let mut provisional: [Option<usize>; N] = std::array::from_fn(|s| {
         (cl0.iter().filter(|&&c| c == cl0[s]).count() > 1).then_some(cl0[s])
     });
-    for cur in points[1..].iter_mut() {
-        if cur.modes.len() != N {
-            continue;
-        }
-        let cl = point_clusters(cur);
-        let cv: [[C64; 6]; N] = std::array::from_fn(|b| mnorm(&cur.modes[b].root.vector));
-        // |<ref_s, cur_b>_M|^2 for every slot and mode
-        let mut ov = [[0.0; N]; N];
-        for s in 0..N {
-            for b in 0..N {
-                let mut acc = C64::new(0.0, 0.0);
-                for i in 0..6 {
-                    acc += refs[s][i].conj() * cv[b][i] * w[i];
+    // the per-point work that does not depend on the labels runs in parallel, in chunks
+    const CHUNK: usize = 4096;
+    let mut prev_cv: [[C64; 6]; N] = refs;
+    let mut start = 1;
+    while start < points.len() {
+        let end = (start + CHUNK).min(points.len());
+        let prep: Vec<Option<Prep>> = points[start..end]
+            .par_iter()
+            .map(|p| (p.modes.len() == N).then(|| Prep::new(p, &w)))
+            .collect();
+        let ovp: Vec<[[f64; N]; N]> = (0..end - start)
+            .into_par_iter()
+            .map(|j| {
+                let before = if j == 0 {
+                    Some(&prev_cv)
+                } else {
+                    prep[j - 1].as_ref().map(|p| &p.cv)
+                };
+                match (before, &prep[j]) {
+                    (Some(a), Some(b)) => overlaps(a, &b.cv, &w),
+                    _ => [[f64::NAN; N]; N],
                 }
-                ov[s][b] = acc.norm_sqr();
+            })
+            .collect();
+        if let Some(Some(last)) = prep.last() {
+            prev_cv = last.cv;
+        }
+        for (j, cur) in points[start..end].iter_mut().enumerate() {
+            let Some(pp) = &prep[j] else {
+                ref_src = [None; N];
+                continue;
+            };
+            let (cl, cv) = (pp.cl, pp.cv);
+            // |<ref_s, cur_b>_M|^2 for every slot and mode: precomputed where the reference
+            // is the previous point's vector
+            let mut ov = [[0.0; N]; N];
+            for s in 0..N {
+                ov[s] = match ref_src[s] {
+                    Some(a) if !ovp[j][a][0].is_nan() => ovp[j][a],
+                    _ => overlaps(&[refs[s]; 1], &cv, &w)[0],
+                };
+            }
+            if !follow_one(
+                cur,
+                &cl,
+                &cv,
+                &ov,
+                &mut labels,
+                &mut refs,
+                &mut ref_src,
+                &mut provisional,
+            ) {
+                ref_src = [None; N];
             }
         }
+        start = end;
+    }
+}
+
+/// M-normalised copy of a vector (M = diag(w)): overlaps become one inner product each.
+fn m_normalised(v: &[C64; 6], w: &[f64; 6]) -> [C64; 6] {
+    let s: f64 = (0..6).map(|i| w[i] * v[i].norm_sqr()).sum::<f64>().sqrt();
+    if s > 0.0 {
+        let inv = 1.0 / s;
+        v.map(|c| c * inv)
+    } else {
+        *v
+    }
+}
+
+/// |<a_s, b_t>_M|^2 for M-normalised vectors.
+fn overlaps<const R: usize>(a: &[[C64; 6]; R], b: &[[C64; 6]; 6], w: &[f64; 6]) -> [[f64; 6]; R] {
+    let mut ov = [[0.0; 6]; R];
+    for s in 0..R {
+        let wa: [C64; 6] = std::array::from_fn(|i| a[s][i].conj() * w[i]);
+        for t in 0..6 {
+            let (mut re, mut im) = (0.0, 0.0);
+            for i in 0..6 {
+                let (x, y) = (wa[i], b[t][i]);
+                re += x.re * y.re - x.im * y.im;
+                im += x.re * y.im + x.im * y.re;
+            }
+            ov[s][t] = re * re + im * im;
+        }
+    }
+    ov
+}
+
+/// Label-independent data of one point: its clusters and M-normalised vectors.
+struct Prep {
+    cl: [usize; 6],
+    cv: [[C64; 6]; 6],
+}
+
+impl Prep {
+    fn new(p: &BlochPoint, w: &[f64; 6]) -> Self {
+        Prep {
+            cl: point_clusters(p),
+            cv: std::array::from_fn(|b| m_normalised(&p.modes[b].root.vector, w)),
+        }
+    }
+}
+
+/// One step of [`follow_branches`]: matches the current point's modes to the slots, relabels
+/// and reorders them, and moves the references on. Returns false (point left with its own
+/// labels, references untouched) if no complete matching exists.
+#[allow(clippy::too_many_arguments)]
+fn follow_one(
+    cur: &mut BlochPoint,
+    cl: &[usize; 6],
+    cv: &[[C64; 6]; 6],
+    ov: &[[f64; 6]; 6],
+    labels: &mut [Branch; 6],
+    refs: &mut [[C64; 6]; 6],
+    ref_src: &mut [Option<usize>; 6],
+    provisional: &mut [Option<usize>; 6],
+) -> bool {
+    const N: usize = 6;
+    {
         // overlap of each slot's reference with each current cluster (sum over members)
         let mut cands = [(0.0, 0, 0); N * N];
         let mut len = 0;
@@ -260,7 +357,7 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
             }
         }
         let mut cap = [0usize; N];
-        for &c in &cl {
+        for &c in cl {
             cap[c] += 1;
         }
         let mut slot_cluster = [usize::MAX; N];
@@ -278,9 +375,16 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
             if cl[c] != c {
                 continue;
             }
+            let n_slots = (0..N).filter(|&s| slot_cluster[s] == c).count();
+            if n_slots == 1 && cl.iter().filter(|&&x| x == c).count() == 1 {
+                // a single mode and a single slot: nothing to match
+                if let Some(s) = (0..N).find(|&s| slot_cluster[s] == c) {
+                    member_slot[c] = s;
+                }
+                continue;
+            }
             let mut sub = [(0.0, 0, 0); N * N];
             let mut len = 0;
-            let n_slots = (0..N).filter(|&s| slot_cluster[s] == c).count();
             for s in (0..N).filter(|&s| slot_cluster[s] == c) {
                 for b in (0..N).filter(|&b| cl[b] == c) {
                     sub[len] = (ov[s][b], s, b);
@@ -298,7 +402,7 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
             });
         }
         if member_slot.contains(&usize::MAX) {
-            continue; // cannot happen with six modes; keep the point's own labels
+            return false; // cannot happen with six modes; keep the point's own labels
         }
         // provisional groups that have split here: the point's own labels decide
         for g in 0..N {
@@ -346,6 +450,9 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
                 .all(|o| cur.modes[o].branch == cur.modes[b].branch);
             if same_kind && provisional[s].is_none() {
                 refs[s] = cv[b];
+                ref_src[s] = Some(b);
+            } else {
+                ref_src[s] = None;
             }
         }
         cur.modes.sort_by(|x, y| {
@@ -355,4 +462,5 @@ pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
                 .then(x.root.omega.re.total_cmp(&y.root.omega.re))
         });
     }
+    true
 }

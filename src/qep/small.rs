@@ -273,7 +273,19 @@ pub fn normalize(x: &mut CVec6) {
 /// Relative residual ||Q(lambda) x|| / ((|l|^2 ||M|| + |l| ||D|| + ||K||) ||x||), Frobenius
 /// norms, on the real form.
 pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
-    let r = {
+    let r = if x.iter().all(|v| v.im == 0.0) {
+        // real vectors (undamped and proportional modes): real products, half the work
+        let xr: [f64; 6] = x.map(|v| v.re);
+        let (mut kx, mut dx) = ([0.0; 6], [0.0; 6]);
+        for i in 0..6 {
+            for j in 0..6 {
+                kx[i] += q.stiffness[i][j] * xr[j];
+                dx[i] += q.damping[i][j] * xr[j];
+            }
+        }
+        let l2 = l * l;
+        std::array::from_fn(|i| l2 * (xr[i] * q.m[i]) + l * dx[i] + kx[i])
+    } else {
         let kx = matvec(&q.stiffness, x);
         let dx = matvec(&q.damping, x);
         let mut r = [ZERO; 6];
