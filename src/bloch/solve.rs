@@ -301,10 +301,9 @@ fn general_path(q: &BlochQep) -> Vec<RawMode> {
     damping_adapted(q, &mu, &mut xs);
     let mut modes: Vec<RawMode> = (0..6)
         .map(|i| {
-            let x = xs[i];
-            // modal guess: the Rayleigh functional of the undamped vector
-            let (g, _) = functional_roots(q, &x, C64::new(0.0, 1.0));
-            let p = polish(q, g, &x, 12);
+            // modal guess: the root of the undamped vector's Rayleigh functional nearest j
+            // (the iteration starts from it)
+            let p = polish(q, C64::new(0.0, 1.0), &xs[i], 12);
             mode_from_root(q, p.lambda, p.x, p.residual)
         })
         .collect();
@@ -318,6 +317,14 @@ fn general_path(q: &BlochQep) -> Vec<RawMode> {
 /// the whole space. Kept only if every vector is an eigenvector to working precision.
 pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVec6]) {
     let n = modes.len();
+    let close = |a: &RawMode, b: &RawMode| {
+        let (la, lb) = (a.slow.0, b.slow.0);
+        a.overdamped == b.overdamped && cabs(la - lb) <= 1e-8 * cabs(la).max(cabs(lb))
+    };
+    // the common case (no coincident roots) allocates nothing
+    if !(0..n).any(|i| (i + 1..n).any(|j| close(&modes[i], &modes[j]))) {
+        return;
+    }
     let mut done = vec![false; n];
     for i in 0..n {
         if done[i] {
@@ -325,12 +332,7 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
         }
         let li = modes[i].slow.0;
         let members: Vec<usize> = (i..n)
-            .filter(|&j| {
-                let lj = modes[j].slow.0;
-                !done[j]
-                    && modes[j].overdamped == modes[i].overdamped
-                    && cabs(li - lj) <= 1e-8 * cabs(li).max(cabs(lj))
-            })
+            .filter(|&j| !done[j] && close(&modes[i], &modes[j]))
             .collect();
         for &j in &members {
             done[j] = true;
