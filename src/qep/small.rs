@@ -317,7 +317,7 @@ pub struct Polished {
 
 /// A residual at the rounding floor of the 6x6 QEP: the pair is an exact eigenpair of a
 /// problem within a few ulps of this one, so another inverse-iteration step cannot improve it.
-pub const RESIDUAL_FLOOR: f64 = 4.0 * f64::EPSILON;
+pub const RESIDUAL_FLOOR: f64 = 2.0 * f64::EPSILON;
 
 /// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
 /// Converges quadratically near a simple root; stops at working accuracy.
