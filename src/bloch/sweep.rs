@@ -331,6 +331,7 @@ impl Prep {
 /// and reorders them, and moves the references on. Returns false (point left with its own
 /// labels, references untouched) if no complete matching exists.
 #[allow(clippy::too_many_arguments)]
+#[inline(never)]
 fn follow_one(
     cur: &mut BlochPoint,
     cl: &[usize; 6],
@@ -342,6 +343,19 @@ fn follow_one(
     provisional: &mut [Option<usize>; 6],
 ) -> bool {
     const N: usize = 6;
+    if cl == &[0, 1, 2, 3, 4, 5] && provisional.iter().all(Option::is_none) {
+        if let Some(member_slot) = mutual_best(ov) {
+            // no degeneracy anywhere: the greedy matching below would find exactly this
+            for b in 0..N {
+                let s = member_slot[b];
+                cur.modes[b].branch = labels[s];
+                refs[s] = cv[b];
+                ref_src[s] = Some(b);
+            }
+            sort_by_branch(cur);
+            return true;
+        }
+    }
     {
         // overlap of each slot's reference with each current cluster (sum over members)
         let mut cands = [(0.0, 0, 0); N * N];
@@ -455,12 +469,40 @@ fn follow_one(
                 ref_src[s] = None;
             }
         }
-        cur.modes.sort_by(|x, y| {
-            x.branch
-                .order()
-                .cmp(&y.branch.order())
-                .then(x.root.omega.re.total_cmp(&y.root.omega.re))
-        });
+        sort_by_branch(cur);
     }
     true
+}
+
+/// Output order: LA, TA, LO, TO, then by Re w.
+fn sort_by_branch(p: &mut BlochPoint) {
+    p.modes.sort_by(|x, y| {
+        x.branch
+            .order()
+            .cmp(&y.branch.order())
+            .then(x.root.omega.re.total_cmp(&y.root.omega.re))
+    });
+}
+
+/// The matching slot -> mode when every slot's strictly largest overlap is a distinct mode
+/// whose own strictly largest overlap is that slot (then a greedy matching in descending order
+/// picks exactly these pairs); None otherwise. Returns the slot of each mode.
+fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
+    let mut member_slot = [usize::MAX; 6];
+    for s in 0..6 {
+        let mut b = 0;
+        for t in 1..6 {
+            if ov[s][t] > ov[s][b] {
+                b = t;
+            }
+        }
+        // strict in the row and in the column, and not taken
+        let strict_row = (0..6).all(|t| t == b || ov[s][t] < ov[s][b]);
+        let strict_col = (0..6).all(|r| r == s || ov[r][b] < ov[s][b]);
+        if !strict_row || !strict_col || member_slot[b] != usize::MAX {
+            return None;
+        }
+        member_slot[b] = s;
+    }
+    Some(member_slot)
 }
