@@ -506,3 +506,73 @@ fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
     }
     Some(member_slot)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Greedy matching in descending order on a 6x6 score table (the reference).
+    fn greedy_reference(ov: &[[f64; 6]; 6]) -> [usize; 6] {
+        let mut c: Vec<(f64, usize, usize)> = Vec::new();
+        for s in 0..6 {
+            for b in 0..6 {
+                c.push((ov[s][b], s, b));
+            }
+        }
+        c.sort_by(|x, y| y.0.total_cmp(&x.0));
+        let (mut used_s, mut slot) = ([false; 6], [usize::MAX; 6]);
+        for (_, s, b) in c {
+            if !used_s[s] && slot[b] == usize::MAX {
+                used_s[s] = true;
+                slot[b] = s;
+            }
+        }
+        slot
+    }
+
+    #[test]
+    fn mutual_best_agrees_with_greedy_or_declines() {
+        // a fixed pseudo-random family of tables: near-permutation ones (accepted) and mixed
+        // ones (declined or equal to the greedy answer)
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut accepted, mut declined) = (0, 0);
+        for case in 0..2000 {
+            let perm = [
+                (case % 6),
+                (case + 2) % 6,
+                (case + 4) % 6,
+                (case + 1) % 6,
+                (case + 3) % 6,
+                (case + 5) % 6,
+            ];
+            let mix = if case % 2 == 0 { 0.2 } else { 1.0 };
+            let mut ov = [[0.0; 6]; 6];
+            for s in 0..6 {
+                for b in 0..6 {
+                    ov[s][b] = mix * rnd() + if b == perm[s] { 1.0 - mix } else { 0.0 };
+                }
+            }
+            match mutual_best(&ov) {
+                Some(m) => {
+                    accepted += 1;
+                    assert_eq!(m, greedy_reference(&ov), "case {case}");
+                }
+                None => declined += 1,
+            }
+        }
+        assert!(accepted > 900 && declined > 100, "{accepted} / {declined}");
+        // ties decline
+        let mut ov = [[0.0; 6]; 6];
+        for s in 0..6 {
+            ov[s][s] = 1.0;
+        }
+        ov[0][1] = 1.0;
+        assert!(mutual_best(&ov).is_none());
+    }
+}
