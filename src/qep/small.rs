@@ -27,76 +27,51 @@ pub enum Solve6 {
 
 /// Solves A z = b by Gaussian elimination with complete pivoting (6x6, complex).
 ///
-/// Written on split real and imaginary arrays with the pivot's reciprocal formed once per
-/// step: this kernel runs a dozen times per wave vector in the Bloch sweeps.
+/// Written on split real and imaginary arrays, one elimination step per const-generic call so
+/// that every loop has compile-time bounds (fully unrolled): this kernel runs about ten times
+/// per wave vector in the Bloch sweeps.
 pub fn solve6(a: [[C64; 6]; 6], b: CVec6) -> Solve6 {
-    let mut re = [[0.0f64; 6]; 6];
-    let mut im = [[0.0f64; 6]; 6];
-    for i in 0..6 {
-        for j in 0..6 {
-            re[i][j] = a[i][j].re;
-            im[i][j] = a[i][j].im;
+    let mut lu = Elim6 {
+        re: a.map(|r| r.map(|v| v.re)),
+        im: a.map(|r| r.map(|v| v.im)),
+        br: b.map(|v| v.re),
+        bi: b.map(|v| v.im),
+        colperm: [0, 1, 2, 3, 4, 5],
+    };
+    let singular_at = if !lu.step::<0>() {
+        Some(0)
+    } else if !lu.step::<1>() {
+        Some(1)
+    } else if !lu.step::<2>() {
+        Some(2)
+    } else if !lu.step::<3>() {
+        Some(3)
+    } else if !lu.step::<4>() {
+        Some(4)
+    } else if !lu.step::<5>() {
+        Some(5)
+    } else {
+        None
+    };
+    let (re, im, colperm) = (&lu.re, &lu.im, &lu.colperm);
+    if let Some(k) = singular_at {
+        // trailing block is zero: null vector with z_k = 1, z_{>k} = 0
+        let mut z = [ZERO; 6];
+        z[k] = C64::new(1.0, 0.0);
+        for i in (0..k).rev() {
+            let mut s = ZERO;
+            for j in i + 1..=k {
+                s += C64::new(re[i][j], im[i][j]) * z[j];
+            }
+            z[i] = -s / C64::new(re[i][i], im[i][i]);
         }
+        let mut out = [ZERO; 6];
+        for i in 0..6 {
+            out[colperm[i]] = z[i];
+        }
+        return Solve6::Singular(out);
     }
-    let mut br: [f64; 6] = std::array::from_fn(|i| b[i].re);
-    let mut bi: [f64; 6] = std::array::from_fn(|i| b[i].im);
-    let mut colperm = [0usize, 1, 2, 3, 4, 5];
-    for k in 0..6 {
-        // pivot search over the trailing block
-        let (mut pi, mut pj, mut best) = (k, k, -1.0);
-        for i in k..6 {
-            for j in k..6 {
-                let v = re[i][j] * re[i][j] + im[i][j] * im[i][j];
-                if v > best {
-                    best = v;
-                    pi = i;
-                    pj = j;
-                }
-            }
-        }
-        re.swap(k, pi);
-        im.swap(k, pi);
-        br.swap(k, pi);
-        bi.swap(k, pi);
-        if pj != k {
-            for i in 0..6 {
-                re[i].swap(k, pj);
-                im[i].swap(k, pj);
-            }
-            colperm.swap(k, pj);
-        }
-        if best == 0.0 {
-            // trailing block is zero: null vector with z_k = 1, z_{>k} = 0
-            let mut z = [ZERO; 6];
-            z[k] = C64::new(1.0, 0.0);
-            for i in (0..k).rev() {
-                let mut s = ZERO;
-                for j in i + 1..=k {
-                    s += C64::new(re[i][j], im[i][j]) * z[j];
-                }
-                z[i] = -s / C64::new(re[i][i], im[i][i]);
-            }
-            let mut out = [ZERO; 6];
-            for i in 0..6 {
-                out[colperm[i]] = z[i];
-            }
-            return Solve6::Singular(out);
-        }
-        // 1 / pivot = conj(p) / |p|^2
-        let (ir, ii) = (re[k][k] / best, -im[k][k] / best);
-        let (rowr, rowi) = (re[k], im[k]);
-        for i in k + 1..6 {
-            let (ar, ai) = (re[i][k], im[i][k]);
-            let fr = ar * ir - ai * ii;
-            let fi = ar * ii + ai * ir;
-            for j in k + 1..6 {
-                re[i][j] -= fr * rowr[j] - fi * rowi[j];
-                im[i][j] -= fr * rowi[j] + fi * rowr[j];
-            }
-            br[i] -= fr * br[k] - fi * bi[k];
-            bi[i] -= fr * bi[k] + fi * br[k];
-        }
-    }
+    let (br, bi) = (&lu.br, &lu.bi);
     let mut zr = [0.0f64; 6];
     let mut zi = [0.0f64; 6];
     for i in (0..6).rev() {
@@ -116,64 +91,97 @@ pub fn solve6(a: [[C64; 6]; 6], b: CVec6) -> Solve6 {
     Solve6::Solved(out)
 }
 
+/// Working state of [`solve6`]: the matrix and right-hand side being reduced.
+struct Elim6 {
+    re: [[f64; 6]; 6],
+    im: [[f64; 6]; 6],
+    br: [f64; 6],
+    bi: [f64; 6],
+    colperm: [usize; 6],
+}
+
+impl Elim6 {
+    /// Elimination step K with complete pivoting; false if the trailing block is zero.
+    #[inline(always)]
+    fn step<const K: usize>(&mut self) -> bool {
+        let (re, im) = (&mut self.re, &mut self.im);
+        // pivot search over the trailing block
+        let (mut pi, mut pj, mut best) = (K, K, -1.0);
+        for i in K..6 {
+            for j in K..6 {
+                let v = re[i][j] * re[i][j] + im[i][j] * im[i][j];
+                if v > best {
+                    best = v;
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        re.swap(K, pi);
+        im.swap(K, pi);
+        self.br.swap(K, pi);
+        self.bi.swap(K, pi);
+        if pj != K {
+            for i in 0..6 {
+                re[i].swap(K, pj);
+                im[i].swap(K, pj);
+            }
+            self.colperm.swap(K, pj);
+        }
+        if best == 0.0 {
+            return false;
+        }
+        // 1 / pivot = conj(p) / |p|^2
+        let (ir, ii) = (re[K][K] / best, -im[K][K] / best);
+        let (rowr, rowi) = (re[K], im[K]);
+        let (bkr, bki) = (self.br[K], self.bi[K]);
+        for i in K + 1..6 {
+            let (ar, ai) = (re[i][K], im[i][K]);
+            let fr = ar * ir - ai * ii;
+            let fi = ar * ii + ai * ir;
+            for j in K + 1..6 {
+                re[i][j] -= fr * rowr[j] - fi * rowi[j];
+                im[i][j] -= fr * rowi[j] + fi * rowr[j];
+            }
+            self.br[i] -= fr * bkr - fi * bki;
+            self.bi[i] -= fr * bki + fi * bkr;
+        }
+        true
+    }
+}
+
 /// Eigen-decomposition of a real symmetric 6x6 matrix by cyclic Jacobi.
 /// Returns eigenvalues (ascending) and eigenvectors as columns `v[i][j]` = component i of
 /// vector j. The stopping test |a_ij| <= eps sqrt(|a_ii a_jj|) gives relative accuracy
 /// for graded positive semidefinite matrices; exact zero rows stay exactly zero.
 pub fn jacobi6(mut a: Mat6) -> ([f64; 6], Mat6) {
-    let mut v = [[0.0; 6]; 6];
-    for (i, row) in v.iter_mut().enumerate() {
+    // vectors as rows (vt[j] = vector j), so each rotation updates two contiguous rows
+    let mut vt = [[0.0; 6]; 6];
+    for (i, row) in vt.iter_mut().enumerate() {
         row[i] = 1.0;
     }
-    let eps = f64::EPSILON;
     for _sweep in 0..30 {
-        let mut rotated = false;
-        for p in 0..5 {
-            for q in p + 1..6 {
-                let apq = a[p][q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let (app, aqq) = (a[p][p], a[q][q]);
-                if apq.abs() <= eps * (app.abs() * aqq.abs()).sqrt() {
-                    a[p][q] = 0.0;
-                    a[q][p] = 0.0;
-                    continue;
-                }
-                rotated = true;
-                // Rutishauser's stable rotation
-                let theta = (aqq - app) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                let tau = s / (1.0 + c);
-                a[p][p] = app - t * apq;
-                a[q][q] = aqq + t * apq;
-                a[p][q] = 0.0;
-                a[q][p] = 0.0;
-                for r in 0..6 {
-                    if r != p && r != q {
-                        let (arp, arq) = (a[r][p], a[r][q]);
-                        let np = arp - s * (arq + tau * arp);
-                        let nq = arq + s * (arp - tau * arq);
-                        a[r][p] = np;
-                        a[p][r] = np;
-                        a[r][q] = nq;
-                        a[q][r] = nq;
-                    }
-                }
-                for row in v.iter_mut() {
-                    let (vp, vq) = (row[p], row[q]);
-                    row[p] = vp - s * (vq + tau * vp);
-                    row[q] = vq + s * (vp - tau * vq);
-                }
-            }
-        }
+        // one cyclic sweep, each (p, q) a const-generic call with fully unrolled loops
+        let rotated = rotate::<0, 1>(&mut a, &mut vt)
+            | rotate::<0, 2>(&mut a, &mut vt)
+            | rotate::<0, 3>(&mut a, &mut vt)
+            | rotate::<0, 4>(&mut a, &mut vt)
+            | rotate::<0, 5>(&mut a, &mut vt)
+            | rotate::<1, 2>(&mut a, &mut vt)
+            | rotate::<1, 3>(&mut a, &mut vt)
+            | rotate::<1, 4>(&mut a, &mut vt)
+            | rotate::<1, 5>(&mut a, &mut vt)
+            | rotate::<2, 3>(&mut a, &mut vt)
+            | rotate::<2, 4>(&mut a, &mut vt)
+            | rotate::<2, 5>(&mut a, &mut vt)
+            | rotate::<3, 4>(&mut a, &mut vt)
+            | rotate::<3, 5>(&mut a, &mut vt)
+            | rotate::<4, 5>(&mut a, &mut vt);
         if !rotated {
             break;
         }
     }
+    let v: Mat6 = std::array::from_fn(|r| std::array::from_fn(|j| vt[j][r]));
     let mut idx = [0usize, 1, 2, 3, 4, 5];
     idx.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
     let mut w = [0.0; 6];
@@ -185,6 +193,50 @@ pub fn jacobi6(mut a: Mat6) -> ([f64; 6], Mat6) {
         }
     }
     (w, vs)
+}
+
+/// One Jacobi rotation annihilating a[P][Q] (Rutishauser's stable form), unless it is already
+/// negligible: |a_pq| <= eps sqrt(|a_pp a_qq|), the test that keeps relative accuracy.
+/// Returns whether it rotated. The `|` chain in [`jacobi6`] evaluates every call in order.
+#[inline(always)]
+fn rotate<const P: usize, const Q: usize>(a: &mut Mat6, vt: &mut Mat6) -> bool {
+    let apq = a[P][Q];
+    if apq == 0.0 {
+        return false;
+    }
+    let (app, aqq) = (a[P][P], a[Q][Q]);
+    if apq.abs() <= f64::EPSILON * (app.abs() * aqq.abs()).sqrt() {
+        a[P][Q] = 0.0;
+        a[Q][P] = 0.0;
+        return false;
+    }
+    let theta = (aqq - app) / (2.0 * apq);
+    let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+    let t = if theta == 0.0 { 1.0 } else { t };
+    let c = 1.0 / (t * t + 1.0).sqrt();
+    let s = t * c;
+    let tau = s / (1.0 + c);
+    a[P][P] = app - t * apq;
+    a[Q][Q] = aqq + t * apq;
+    a[P][Q] = 0.0;
+    a[Q][P] = 0.0;
+    for r in 0..6 {
+        if r != P && r != Q {
+            let (arp, arq) = (a[r][P], a[r][Q]);
+            let np = arp - s * (arq + tau * arp);
+            let nq = arq + s * (arp - tau * arq);
+            a[r][P] = np;
+            a[P][r] = np;
+            a[r][Q] = nq;
+            a[Q][r] = nq;
+        }
+    }
+    let (vp, vq) = (vt[P], vt[Q]);
+    for r in 0..6 {
+        vt[P][r] = vp[r] - s * (vq[r] + tau * vp[r]);
+        vt[Q][r] = vq[r] + s * (vp[r] - tau * vq[r]);
+    }
+    true
 }
 
 /// Q(lambda) = lambda^2 M + lambda D + K.
