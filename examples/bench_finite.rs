@@ -49,6 +49,9 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
         nev: 20,
         tol: 1e-10,
         block,
+        max_dim: std::env::var("BENCH_MAXDIM")
+            .ok()
+            .and_then(|v| v.parse().ok()),
         max_cluster: if periodic { 48 } else { 8 },
         proportional: m.law.proportional_factor(),
         ..Default::default()

@@ -42,10 +42,11 @@ fn main() {
     lu.solve_in_place(x24.as_mut());
     let ts24 = t.elapsed().as_secs_f64();
     println!(
-        "{bd} N={n} dof={}: nested dissection + multifrontal: factor {tf:.3} s ({:.1} M entries, {:.0} GFlop), solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s",
+        "{bd} N={n} dof={}: nested dissection + multifrontal: factor {tf:.3} s ({:.1} M entries, {:.0} GFlop, {} LU fronts), solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s",
         mat.n,
         lu.entries() as f64 / 1e6,
-        ord.flops() / 1e9
+        ord.flops() / 1e9,
+        lu.lu_fronts()
     );
     if colamd {
         let t = Instant::now();

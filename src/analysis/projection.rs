@@ -305,7 +305,12 @@ pub fn project_modes(
         // free modes (w = 0: Kbar U = Dbar U = 0) are double roots sharing one vector each
         // (a Jordan chain of the linearisation): repeat the vectors for the second copies
         let base = found.len();
-        if base > 0 && base < c && mean_omega.norm() <= 1e-8 {
+        if base > 0
+            && base < c
+            && members
+                .iter()
+                .all(|&j| omegas[j].norm() <= crate::finite::eigs::ZERO_ROOT_TOL)
+        {
             let start = out.len() - base;
             for t in 0..c - base {
                 let again = out[start + t % base].clone();

@@ -245,6 +245,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
         let w = roots[i];
         let c = reps.iter().position(|r| {
             (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+                || both_zero(*r, w)
         });
         let c = c.unwrap_or_else(|| {
             reps.push(w);
@@ -261,6 +262,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
 fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
     let (da, db) = ((a - w0).norm(), (b - w0).norm());
     (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm()) + ZERO_ROOT_TOL
+        || both_zero(a, b)
         || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
 
@@ -270,6 +272,7 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
     for &w in ws {
         match reps.iter_mut().find(|(r, _)| {
             (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+                || both_zero(*r, w)
         }) {
             Some(e) => e.1 += 1,
             None => reps.push((w, 1)),
@@ -280,6 +283,12 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
 
 /// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
+
+/// Both roots are w = 0 to [`ZERO_ROOT_TOL`]: one cluster, although two of them scattered
+/// on opposite sides of 0 can be further apart than the tolerance.
+fn both_zero(a: C64, b: C64) -> bool {
+    a.norm() <= ZERO_ROOT_TOL && b.norm() <= ZERO_ROOT_TOL
+}
 
 fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
     let nrm = x

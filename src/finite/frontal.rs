@@ -16,8 +16,9 @@
 use crate::finite::assemble::Matrices;
 use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::traits::ComplexField;
-use faer::{Mat, MatMut};
+use faer::{Mat, MatMut, MatRef, Par};
 
 /// Nested-dissection tree over spheres.
 #[derive(Debug, Clone)]
@@ -209,11 +210,19 @@ impl Ordering {
     }
 }
 
-struct NodeNum<T: ComplexField> {
-    lu: Option<PartialPivLu<T>>,
-    /// X = F11^-1 F12. The matrix is symmetric (complex symmetric, not Hermitian), so
-    /// F21 F11^-1 = X^T and F21 need not be kept.
-    x: Mat<T>,
+/// One front's factor.
+enum NodeNum<T: ComplexField> {
+    /// No pivots (an empty separator): the children's updates pass through.
+    Empty,
+    /// Unpivoted LDL^T of the front's pivot columns: `l` is f x a, rows 0..a hold L11 (unit
+    /// lower, D on the diagonal), rows a..f hold L21. Q(s) is complex symmetric with a
+    /// positive semidefinite imaginary part (the damping), where symmetric elimination
+    /// without pivoting is stable; half the flops and the storage of an LU.
+    Ldl { l: Mat<T> },
+    /// Partial-pivoting LU of F11 and X = F11^-1 F12 (F21 F11^-1 = X^T by symmetry): the
+    /// fallback when LDL^T meets a zero pivot or large multipliers (e.g. indefinite real
+    /// K - sigma M).
+    Lu { lu: PartialPivLu<T>, x: Mat<T> },
 }
 
 /// The numeric factorisation.
@@ -221,195 +230,441 @@ pub struct FrontalLu<T: ComplexField> {
     ord: Ordering,
     nums: Vec<NodeNum<T>>,
     n: usize,
+    stored: usize,
+    lu_fronts: usize,
 }
 
 /// Error when a front's pivot block is singular.
 #[derive(Debug, Clone)]
 pub struct Singular;
 
+/// Largest multiplier |L_ij| accepted from the unpivoted LDL^T before the front is redone
+/// with partial pivoting (Bunch-Kaufman bounds it by 2.6; growth this size still leaves
+/// ~1e-13 relative accuracy).
+const LDL_GROWTH: f64 = 1e3;
+
+/// Columns at which the recursive LDL^T switches to column-by-column elimination.
+const LDL_BASE: usize = 32;
+
+fn neg_one<T: ComplexField>() -> T {
+    -T::one_impl()
+}
+
+/// In-place unpivoted LDL^T of the m x c panel `p` (m >= c; the top c x c block is the
+/// diagonal block, its lower triangle used). Recursive on columns so that the work is in
+/// large matrix products. Fails on a zero or non-finite pivot.
+fn ldl_panel<T: ComplexField + Copy>(mut p: MatMut<'_, T>, par: Par) -> Result<(), Singular> {
+    let (m, c) = (p.nrows(), p.ncols());
+    if c <= LDL_BASE {
+        let mut w = Mat::<T>::zeros(c, 1);
+        for k in 0..c {
+            if k > 0 {
+                // column k -= L[k.., 0..k] (D l_k)
+                for j in 0..k {
+                    w[(j, 0)] = p[(j, j)] * p[(k, j)];
+                }
+                let (left, mut right) = p.rb_mut().split_at_col_mut(k);
+                faer::linalg::matmul::matmul(
+                    right.rb_mut().submatrix_mut(k, 0, m - k, 1),
+                    faer::Accum::Add,
+                    left.rb().submatrix(k, 0, m - k, k),
+                    w.as_ref().subrows(0, k),
+                    neg_one::<T>(),
+                    Par::Seq,
+                );
+            }
+            let d = p[(k, k)];
+            if !T::is_finite_impl(&d) || T::abs_impl(&d) == T::Real::zero_impl() {
+                return Err(Singular);
+            }
+            let inv = T::recip_impl(&d);
+            for i in k + 1..m {
+                p[(i, k)] = p[(i, k)] * inv;
+            }
+        }
+        return Ok(());
+    }
+    let c1 = c / 2;
+    let c2 = c - c1;
+    ldl_panel(p.rb_mut().subcols_mut(0, c1), par)?;
+    {
+        let (left, right) = p.rb_mut().split_at_col_mut(c1);
+        let w = Mat::<T>::from_fn(c2, c1, |i, j| left[(c1 + i, j)] * left[(j, j)]);
+        let below = left.rb().subrows(c1, m - c1);
+        let (top, bot) = right.subrows_mut(c1, m - c1).split_at_row_mut(c2);
+        faer::linalg::matmul::triangular::matmul(
+            top,
+            BlockStructure::TriangularLower,
+            faer::Accum::Add,
+            below.subrows(0, c2),
+            BlockStructure::Rectangular,
+            w.transpose(),
+            BlockStructure::Rectangular,
+            neg_one::<T>(),
+            par,
+        );
+        if m > c {
+            faer::linalg::matmul::matmul(
+                bot,
+                faer::Accum::Add,
+                below.subrows(c2, m - c),
+                w.transpose(),
+                neg_one::<T>(),
+                par,
+            );
+        }
+    }
+    ldl_panel(p.submatrix_mut(c1, c1, m - c1, c2), par)
+}
+
 impl<T: ComplexField + Copy> FrontalLu<T> {
+    /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
+    /// b x b F22 (lower triangle), from the original entries of the own columns and the
+    /// children's update matrices (extend-add). `loc` maps spheres to front positions.
+    fn assemble(
+        ord: &Ordering,
+        i: usize,
+        mat: &Matrices,
+        val: &[T],
+        updates: &[Option<Mat<T>>],
+        loc: &[usize],
+    ) -> (Mat<T>, Mat<T>) {
+        let nd = &ord.nodes[i];
+        let a = 6 * nd.own.len();
+        let b = 6 * nd.bnd.len();
+        let f = a + b;
+        let mut p = Mat::<T>::zeros(f, a);
+        let mut f22 = Mat::<T>::zeros(b, b);
+        for (lp, &sp) in nd.own.iter().enumerate() {
+            for cj in 0..6 {
+                let col = 6 * sp + cj;
+                let fc = 6 * lp + cj;
+                let dst = p.col_as_slice_mut(fc);
+                for idx in mat.col_ptr[col]..mat.col_ptr[col + 1] {
+                    let r = mat.row_idx[idx];
+                    let lq = loc[r / 6];
+                    if lq == usize::MAX {
+                        continue;
+                    }
+                    let fr = 6 * lq + r % 6;
+                    if fr >= fc {
+                        dst[fr] = val[idx];
+                    }
+                }
+            }
+        }
+        for &c in &ord.nodes[i].children {
+            let Some(u) = &updates[c] else { continue };
+            let cb = &ord.nodes[c].bnd;
+            let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();
+            for (kj, &gj0) in cm.iter().enumerate() {
+                for cjj in 0..6 {
+                    let cj = 6 * kj + cjj;
+                    let gj = gj0 + cjj;
+                    let src = u.col_as_slice(cj);
+                    let (dst, off) = if gj < a {
+                        (p.col_as_slice_mut(gj), 0)
+                    } else {
+                        (f22.col_as_slice_mut(gj - a), a)
+                    };
+                    // the diagonal 6x6 block: rows from the diagonal down
+                    for t in cjj..6 {
+                        let v = dst[gj0 - off + t] + src[6 * kj + t];
+                        dst[gj0 - off + t] = v;
+                    }
+                    for (ki, &gi0) in cm.iter().enumerate().skip(kj + 1) {
+                        let s = &src[6 * ki..6 * ki + 6];
+                        let d = &mut dst[gi0 - off..gi0 - off + 6];
+                        for t in 0..6 {
+                            d[t] = d[t] + s[t];
+                        }
+                    }
+                }
+            }
+        }
+        (p, f22)
+    }
+
     /// Factorises the matrix with the block pattern of `mat` and values `val` (on that
     /// pattern, symmetric).
     pub fn factor(ord: &Ordering, mat: &Matrices, val: &[T]) -> Result<Self, Singular> {
+        Self::factor_with(ord, mat, val, LDL_GROWTH)
+    }
+
+    /// [`Self::factor`] with the multiplier bound of the LDL^T (0: every front by LU).
+    fn factor_with(
+        ord: &Ordering,
+        mat: &Matrices,
+        val: &[T],
+        growth: f64,
+    ) -> Result<Self, Singular> {
         let n = mat.n;
         let ns = n / 6;
-        // local index map, reset per node
+        let par = faer::get_global_parallelism();
         let mut loc = vec![usize::MAX; ns];
         let mut updates: Vec<Option<Mat<T>>> = (0..ord.nodes.len()).map(|_| None).collect();
         let mut nums = Vec::with_capacity(ord.nodes.len());
+        let mut stored = 0usize;
+        let mut lu_fronts = 0usize;
         for (i, nd) in ord.nodes.iter().enumerate() {
-            let no = nd.own.len();
-            let f = 6 * (no + nd.bnd.len());
+            let a = 6 * nd.own.len();
+            let b = 6 * nd.bnd.len();
             for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
                 loc[v] = l;
             }
-            let mut fm = Mat::<T>::zeros(f, f);
-            // original entries: columns of own spheres (all rows inside the front), and the
-            // mirrored rows (own rows, bnd columns)
-            for (lp, &p) in nd.own.iter().enumerate() {
-                for cj in 0..6 {
-                    let col = 6 * p + cj;
-                    for idx in mat.col_ptr[col]..mat.col_ptr[col + 1] {
-                        let r = mat.row_idx[idx];
-                        let q = r / 6;
-                        let lq = loc[q];
-                        if lq == usize::MAX {
-                            continue;
-                        }
-                        let (fr, fc) = (6 * lq + r % 6, 6 * lp + cj);
-                        fm[(fr, fc)] = val[idx];
-                        if lq >= no {
-                            fm[(fc, fr)] = val[idx];
-                        }
+            let (mut p, mut f22) = Self::assemble(ord, i, mat, val, &updates, &loc);
+            let num = if a == 0 {
+                NodeNum::Empty
+            } else {
+                let lim = T::Real::from_f64_impl(growth);
+                let ok = growth > 0.0
+                    && ldl_panel(p.as_mut(), par).is_ok()
+                    && (0..a).all(|j| {
+                        p.col_as_slice(j)[j + 1..]
+                            .iter()
+                            .all(|v| T::abs_impl(v) <= lim)
+                    });
+                if ok {
+                    if b > 0 {
+                        // F22 -= L21 D L21^T (lower triangle)
+                        let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
+                        faer::linalg::matmul::triangular::matmul(
+                            f22.as_mut(),
+                            BlockStructure::TriangularLower,
+                            faer::Accum::Add,
+                            p.as_ref().subrows(a, b),
+                            BlockStructure::Rectangular,
+                            w.transpose(),
+                            BlockStructure::Rectangular,
+                            neg_one::<T>(),
+                            par,
+                        );
                     }
-                }
-            }
-            // extend-add of the children's updates
-            for &c in &nd.children {
-                if let Some(u) = updates[c].take() {
-                    let cb = &ord.nodes[c].bnd;
-                    let map: Vec<usize> = cb
-                        .iter()
-                        .flat_map(|&v| (0..6).map(move |k| (v, k)))
-                        .map(|(v, k)| 6 * loc[v] + k)
-                        .collect();
-                    // the update is symmetric and only its lower triangle was computed
-                    for (cj, &gj) in map.iter().enumerate() {
-                        let ucol = u.col_as_slice(cj);
-                        for (ci, &gi) in map.iter().enumerate().skip(cj) {
-                            let uv = ucol[ci];
-                            let v = fm[(gi, gj)] + uv;
-                            fm[(gi, gj)] = v;
-                            if ci != cj {
-                                let v = fm[(gj, gi)] + uv;
-                                fm[(gj, gi)] = v;
+                    stored += p.nrows() * a - a * (a - 1) / 2;
+                    NodeNum::Ldl { l: p }
+                } else {
+                    drop(p);
+                    let (p0, f0) = Self::assemble(ord, i, mat, val, &updates, &loc);
+                    f22 = f0;
+                    let f11 = Mat::<T>::from_fn(
+                        a,
+                        a,
+                        |r, c| {
+                            if r >= c {
+                                p0[(r, c)]
+                            } else {
+                                p0[(c, r)]
                             }
-                        }
+                        },
+                    );
+                    let lu = f11.partial_piv_lu();
+                    drop(f11);
+                    let mut x = p0.as_ref().subrows(a, b).transpose().to_owned();
+                    if b > 0 {
+                        lu.solve_in_place(x.as_mut());
+                        faer::linalg::matmul::triangular::matmul(
+                            f22.as_mut(),
+                            BlockStructure::TriangularLower,
+                            faer::Accum::Add,
+                            p0.as_ref().subrows(a, b),
+                            BlockStructure::Rectangular,
+                            x.as_ref(),
+                            BlockStructure::Rectangular,
+                            neg_one::<T>(),
+                            par,
+                        );
                     }
+                    lu_fronts += 1;
+                    stored += a * a + a * b;
+                    NodeNum::Lu { lu, x }
                 }
+            };
+            for &c in &nd.children {
+                updates[c] = None;
             }
             for &v in nd.own.iter().chain(nd.bnd.iter()) {
                 loc[v] = usize::MAX;
             }
-            let a = 6 * no;
-            let b = f - a;
-            if a == 0 {
-                updates[i] = Some(fm);
-                nums.push(NodeNum {
-                    lu: None,
-                    x: Mat::zeros(0, b),
-                });
-                continue;
-            }
-            let f11 = fm.as_ref().submatrix(0, 0, a, a);
-            let lu = f11.partial_piv_lu();
-            // a zero or non-finite pivot makes the solve blow up: checked by the caller
-            let mut x = fm.as_ref().submatrix(0, a, a, b).to_owned();
             if b > 0 {
-                lu.solve_in_place(x.as_mut());
+                updates[i] = Some(f22);
             }
-            if b > 0 {
-                // U = F22 - F21 X, lower triangle only (U is symmetric)
-                let mut u = fm.as_ref().submatrix(a, a, b, b).to_owned();
-                faer::linalg::matmul::triangular::matmul(
-                    u.as_mut(),
-                    BlockStructure::TriangularLower,
-                    faer::Accum::Add,
-                    fm.as_ref().submatrix(a, 0, b, a),
-                    BlockStructure::Rectangular,
-                    x.as_ref(),
-                    BlockStructure::Rectangular,
-                    -T::one_impl(),
-                    faer::get_global_parallelism(),
-                );
-                updates[i] = Some(u);
-            }
-            drop(fm);
-            nums.push(NodeNum { lu: Some(lu), x });
+            nums.push(num);
         }
         Ok(Self {
             ord: ord.clone(),
             nums,
             n,
+            stored,
+            lu_fronts,
         })
     }
 
-    /// Solves A X = B in place (B: n x r).
+    /// Solves A X = B in place (B: n x r): forward elimination up the tree, backward
+    /// substitution down it, each front's work as dense products on all r columns.
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
-        let n = self.n;
-        // row-major work copy: sphere v's 6 rows for all columns are contiguous
-        let mut w: Vec<T> = Vec::with_capacity(n * r);
-        for i in 0..n {
-            for j in 0..r {
-                w.push(rhs[(i, j)]);
-            }
+        if r == 0 {
+            return;
         }
-        let gather = |v: &[usize], w: &[T]| -> Mat<T> {
-            let mut m = Mat::<T>::zeros(6 * v.len(), r);
-            for (i, &s) in v.iter().enumerate() {
-                let src = &w[6 * s * r..6 * s * r + 6 * r];
-                for k in 0..6 {
-                    for j in 0..r {
-                        m[(6 * i + k, j)] = src[k * r + j];
+        let mut work = Mat::<T>::zeros(self.n, r);
+        work.copy_from(rhs.rb());
+        let par = faer::get_global_parallelism();
+        let amax = self
+            .ord
+            .nodes
+            .iter()
+            .map(|n| 6 * n.own.len())
+            .max()
+            .unwrap_or(0);
+        let bmax = self
+            .ord
+            .nodes
+            .iter()
+            .map(|n| 6 * n.bnd.len())
+            .max()
+            .unwrap_or(0);
+        let mut buf1 = vec![T::zero_impl(); amax * r];
+        let mut buf2 = vec![T::zero_impl(); bmax * r];
+        let gather = |w: &Mat<T>, sph: &[usize], dst: &mut [T]| {
+            let len = 6 * sph.len();
+            for j in 0..r {
+                let col = w.col_as_slice(j);
+                let d = &mut dst[j * len..(j + 1) * len];
+                for (i, &s) in sph.iter().enumerate() {
+                    d[6 * i..6 * i + 6].copy_from_slice(&col[6 * s..6 * s + 6]);
+                }
+            }
+        };
+        let scatter = |w: &mut Mat<T>, sph: &[usize], src: &[T], sub: bool| {
+            let len = 6 * sph.len();
+            for j in 0..r {
+                let col = w.col_as_slice_mut(j);
+                let s = &src[j * len..(j + 1) * len];
+                for (i, &v) in sph.iter().enumerate() {
+                    let d = &mut col[6 * v..6 * v + 6];
+                    if sub {
+                        for t in 0..6 {
+                            d[t] = d[t] - s[6 * i + t];
+                        }
+                    } else {
+                        d.copy_from_slice(&s[6 * i..6 * i + 6]);
                     }
                 }
             }
-            m
         };
         // forward
         for (nd, num) in self.ord.nodes.iter().zip(&self.nums) {
-            let Some(lu) = &num.lu else { continue };
-            let b1 = gather(&nd.own, &w);
-            let mut z = b1.clone();
-            lu.solve_in_place(z.as_mut());
-            for (i, &v) in nd.own.iter().enumerate() {
-                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                for k in 0..6 {
-                    for j in 0..r {
-                        dst[k * r + j] = z[(6 * i + k, j)];
+            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
+            let b1 = &mut buf1[..a * r];
+            let b2 = &mut buf2[..b * r];
+            match num {
+                NodeNum::Empty => continue,
+                NodeNum::Ldl { l } => {
+                    gather(&work, &nd.own, b1);
+                    let mut y = MatMut::from_column_major_slice_mut(b1, a, r);
+                    faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
+                        l.as_ref().subrows(0, a),
+                        y.rb_mut(),
+                        par,
+                    );
+                    if b > 0 {
+                        let mut u = MatMut::from_column_major_slice_mut(b2, b, r);
+                        faer::linalg::matmul::matmul(
+                            u.rb_mut(),
+                            faer::Accum::Replace,
+                            l.as_ref().subrows(a, b),
+                            y.rb(),
+                            T::one_impl(),
+                            par,
+                        );
+                        scatter(&mut work, &nd.bnd, b2, true);
                     }
-                }
-            }
-            if !nd.bnd.is_empty() {
-                // F21 F11^-1 b1 = X^T b1
-                let upd = num.x.transpose() * &b1;
-                for (i, &v) in nd.bnd.iter().enumerate() {
-                    let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                    for k in 0..6 {
+                    let mut y = MatMut::from_column_major_slice_mut(&mut buf1[..a * r], a, r);
+                    for k in 0..a {
+                        let inv = T::recip_impl(&l[(k, k)]);
                         for j in 0..r {
-                            dst[k * r + j] = dst[k * r + j] - upd[(6 * i + k, j)];
+                            y[(k, j)] = y[(k, j)] * inv;
                         }
                     }
+                    scatter(&mut work, &nd.own, &buf1[..a * r], false);
+                }
+                NodeNum::Lu { lu, x } => {
+                    gather(&work, &nd.own, b1);
+                    if b > 0 {
+                        // F21 F11^-1 b1 = X^T b1
+                        let mut u = MatMut::from_column_major_slice_mut(b2, b, r);
+                        faer::linalg::matmul::matmul(
+                            u.rb_mut(),
+                            faer::Accum::Replace,
+                            x.transpose(),
+                            MatRef::from_column_major_slice(b1, a, r),
+                            T::one_impl(),
+                            par,
+                        );
+                        scatter(&mut work, &nd.bnd, b2, true);
+                    }
+                    lu.solve_in_place(MatMut::from_column_major_slice_mut(b1, a, r));
+                    scatter(&mut work, &nd.own, b1, false);
                 }
             }
         }
         // backward
         for (nd, num) in self.ord.nodes.iter().zip(&self.nums).rev() {
-            if num.lu.is_none() || nd.bnd.is_empty() {
-                continue;
-            }
-            let xb = gather(&nd.bnd, &w);
-            let corr = &num.x * &xb;
-            for (i, &v) in nd.own.iter().enumerate() {
-                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                for k in 0..6 {
-                    for j in 0..r {
-                        dst[k * r + j] = dst[k * r + j] - corr[(6 * i + k, j)];
+            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
+            let b1 = &mut buf1[..a * r];
+            let b2 = &mut buf2[..b * r];
+            match num {
+                NodeNum::Empty => continue,
+                NodeNum::Ldl { l } => {
+                    gather(&work, &nd.own, b1);
+                    let mut z = MatMut::from_column_major_slice_mut(b1, a, r);
+                    if b > 0 {
+                        gather(&work, &nd.bnd, b2);
+                        faer::linalg::matmul::matmul(
+                            z.rb_mut(),
+                            faer::Accum::Add,
+                            l.as_ref().subrows(a, b).transpose(),
+                            MatRef::from_column_major_slice(b2, b, r),
+                            neg_one::<T>(),
+                            par,
+                        );
                     }
+                    faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
+                        l.as_ref().subrows(0, a).transpose(),
+                        z.rb_mut(),
+                        par,
+                    );
+                    scatter(&mut work, &nd.own, &buf1[..a * r], false);
+                }
+                NodeNum::Lu { x, .. } => {
+                    if b == 0 {
+                        continue;
+                    }
+                    gather(&work, &nd.own, b1);
+                    gather(&work, &nd.bnd, b2);
+                    faer::linalg::matmul::matmul(
+                        MatMut::from_column_major_slice_mut(b1, a, r),
+                        faer::Accum::Add,
+                        x.as_ref(),
+                        MatRef::from_column_major_slice(b2, b, r),
+                        neg_one::<T>(),
+                        par,
+                    );
+                    scatter(&mut work, &nd.own, b1, false);
                 }
             }
         }
-        for i in 0..n {
-            for j in 0..r {
-                rhs[(i, j)] = w[i * r + j];
-            }
-        }
+        rhs.copy_from(&work);
     }
 
     /// Stored entries of the factor.
     pub fn entries(&self) -> usize {
-        self.ord.factor_entries()
+        self.stored
+    }
+
+    /// Fronts that fell back from LDL^T to a partial-pivoting LU.
+    pub fn lu_fronts(&self) -> usize {
+        self.lu_fronts
     }
 
     pub fn dim(&self) -> usize {
@@ -441,9 +696,17 @@ mod tests {
             let mat = Matrices::assemble(&b, &m);
             let s = num_complex::Complex64::new(0.01, 1.1);
             let q = mat.pencil(s);
-            for leaf in [1, 8, 1000] {
+            for (leaf, growth) in [
+                (1, LDL_GROWTH),
+                (8, LDL_GROWTH),
+                (1000, LDL_GROWTH),
+                (8, 0.0),
+            ] {
                 let ord = Ordering::nested_dissection(&mat, leaf);
-                let lu = FrontalLu::factor(&ord, &mat, q.val()).unwrap();
+                let lu = FrontalLu::factor_with(&ord, &mat, q.val(), growth).unwrap();
+                if growth == 0.0 {
+                    assert!(lu.lu_fronts() > 0);
+                }
                 let rhs = Mat::<c64>::from_fn(mat.n, 3, |i, j| {
                     c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
                 });
@@ -461,6 +724,46 @@ mod tests {
                         })
                         .fold(0.0, f64::max);
                     assert!(err < 1e-10, "{:?} leaf {leaf}: residual {err:e}", l.kind());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frontal_solve_of_an_indefinite_real_matrix() {
+        // K - sigma M inside the spectrum: real symmetric indefinite, where unpivoted
+        // elimination can meet small pivots (those fronts fall back to LU)
+        let l = Lattice::fcc();
+        let m = Model::new(
+            l.clone(),
+            ContactLaw::nondimensional(0.0, 1.0, 0.5).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let b = Block::uniform(&l, [3, 3, 4], Boundary::Periodic).unwrap();
+        let mat = Matrices::assemble(&b, &m);
+        for sigma in [0.37, 1.21, 2.9] {
+            let a = mat.shifted_stiffness(sigma);
+            for (leaf, growth) in [(8, LDL_GROWTH), (8, 0.0), (1000, LDL_GROWTH)] {
+                let ord = Ordering::nested_dissection(&mat, leaf);
+                let lu = FrontalLu::factor_with(&ord, &mat, a.val(), growth).unwrap();
+                let rhs = Mat::<f64>::from_fn(mat.n, 2, |i, j| ((i * 5 + 3 * j) % 13) as f64 - 6.0);
+                let mut x = rhs.clone();
+                lu.solve_in_place(x.as_mut());
+                for j in 0..2 {
+                    let xs: Vec<num_complex::Complex64> = (0..mat.n)
+                        .map(|i| num_complex::Complex64::new(x[(i, j)], 0.0))
+                        .collect();
+                    let mut y = vec![num_complex::Complex64::new(0.0, 0.0); mat.n];
+                    mat.apply_sym(&mat.k, &xs, &mut y);
+                    let nx = x.col(j).iter().map(|v| v.abs()).fold(0.0, f64::max);
+                    let err = (0..mat.n)
+                        .map(|i| (y[i].re - sigma * mat.mass[i] * x[(i, j)] - rhs[(i, j)]).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        err < 1e-11 * (1.0 + nx),
+                        "sigma {sigma} leaf {leaf} growth {growth}: residual {err:e}, |x| {nx:e}"
+                    );
                 }
             }
         }
