@@ -18,13 +18,16 @@ use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::traits::ComplexField;
-use faer::{Mat, MatMut, MatRef, Par};
+use faer::{Mat, MatMut, Par};
+use rayon::prelude::*;
 
 /// Nested-dissection tree over spheres.
 #[derive(Debug, Clone)]
 pub struct Ordering {
     /// Tree nodes in postorder (children before parents); each holds its own spheres.
     nodes: Vec<NodeSym>,
+    /// Elimination position of each sphere.
+    pos: Vec<usize>,
 }
 
 #[derive(Debug, Clone)]
@@ -33,6 +36,10 @@ struct NodeSym {
     children: Vec<usize>,
     /// Later spheres coupled to this node's subtree (sorted by elimination position).
     bnd: Vec<usize>,
+    /// The subtree's spheres are the positions lo..start + own.len(), its own ones from
+    /// start (postorder makes every subtree a contiguous range).
+    lo: usize,
+    start: usize,
 }
 
 fn nd_recurse(
@@ -49,6 +56,8 @@ fn nd_recurse(
             own: verts,
             children: vec![],
             bnd: vec![],
+            lo: 0,
+            start: 0,
         });
         return nodes.len() - 1;
     }
@@ -87,6 +96,8 @@ fn nd_recurse(
             own: sorted,
             children: vec![],
             bnd: vec![],
+            lo: 0,
+            start: 0,
         });
         return nodes.len() - 1;
     }
@@ -120,6 +131,8 @@ fn nd_recurse(
         own: sep,
         children,
         bnd: vec![],
+        lo: 0,
+        start: 0,
     });
     nodes.len() - 1
 }
@@ -146,8 +159,15 @@ impl Ordering {
         // elimination positions (postorder = push order)
         let mut pos = vec![0usize; ns];
         let mut p = 0;
-        for nd in &nodes {
-            for &v in &nd.own {
+        for i in 0..nodes.len() {
+            nodes[i].start = p;
+            nodes[i].lo = nodes[i]
+                .children
+                .iter()
+                .map(|&c| nodes[c].lo)
+                .min()
+                .unwrap_or(p);
+            for &v in &nodes[i].own {
                 pos[v] = p;
                 p += 1;
             }
@@ -176,7 +196,7 @@ impl Ordering {
             set.dedup();
             nodes[i].bnd = set;
         }
-        Self { nodes }
+        Self { nodes, pos }
     }
 
     /// Predicted real floating-point operations of a complex factorisation.
@@ -229,6 +249,13 @@ enum NodeNum<T: ComplexField> {
 pub struct FrontalLu<T: ComplexField> {
     ord: Ordering,
     nums: Vec<NodeNum<T>>,
+    /// For each node, the positions of its boundary spheres in its parent's front
+    /// (own, then boundary).
+    cmap: Vec<Vec<usize>>,
+    /// Nodes without a parent.
+    roots: Vec<usize>,
+    /// Sphere at each elimination position.
+    inv_pos: Vec<usize>,
     n: usize,
     stored: usize,
     lu_fronts: usize,
@@ -242,6 +269,9 @@ pub struct Singular;
 /// with partial pivoting (Bunch-Kaufman bounds it by 2.6; growth this size still leaves
 /// ~1e-13 relative accuracy).
 const LDL_GROWTH: f64 = 1e3;
+
+/// Solve work (entries of a subtree's slice) above which sibling subtrees run in parallel.
+const PAR_SOLVE_MIN: usize = 1 << 14;
 
 /// Columns at which the recursive LDL^T switches to column-by-column elimination.
 const LDL_BASE: usize = 32;
@@ -317,7 +347,7 @@ fn ldl_panel<T: ComplexField + Copy>(mut p: MatMut<'_, T>, par: Par) -> Result<(
     ldl_panel(p.submatrix_mut(c1, c1, m - c1, c2), par)
 }
 
-impl<T: ComplexField + Copy> FrontalLu<T> {
+impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
     /// b x b F22 (lower triangle), from the original entries of the own columns and the
     /// children's update matrices (extend-add). `loc` maps spheres to front positions.
@@ -490,171 +520,282 @@ impl<T: ComplexField + Copy> FrontalLu<T> {
             }
             nums.push(num);
         }
+        let mut cmap = vec![Vec::new(); ord.nodes.len()];
+        let mut has_parent = vec![false; ord.nodes.len()];
+        for nd in &ord.nodes {
+            for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
+                loc[v] = l;
+            }
+            for &c in &nd.children {
+                has_parent[c] = true;
+                cmap[c] = ord.nodes[c].bnd.iter().map(|&v| loc[v]).collect();
+            }
+            for &v in nd.own.iter().chain(nd.bnd.iter()) {
+                loc[v] = usize::MAX;
+            }
+        }
+        let roots = (0..ord.nodes.len()).filter(|&i| !has_parent[i]).collect();
+        let mut inv_pos = vec![0usize; ns];
+        for (v, &p) in ord.pos.iter().enumerate() {
+            inv_pos[p] = v;
+        }
         Ok(Self {
             ord: ord.clone(),
             nums,
+            cmap,
+            roots,
+            inv_pos,
             n,
             stored,
             lu_fronts,
         })
     }
 
-    /// Solves A X = B in place (B: n x r): forward elimination up the tree, backward
-    /// substitution down it, each front's work as dense products on all r columns.
+    /// Solves A X = B in place (B: n x r). The right-hand sides are permuted into
+    /// elimination order, row-major, so that every subtree owns a contiguous slice: forward
+    /// elimination passes each front's update of its boundary to the parent (as the
+    /// factorisation does), backward substitution passes the boundary's solution down, and
+    /// sibling subtrees run in parallel (coarse tasks, which keep both cores busy and degrade
+    /// gracefully when another process holds one; the per-front products run sequentially).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
-        if r == 0 {
+        let n = self.n;
+        if r == 0 || n == 0 {
             return;
         }
-        let mut work = Mat::<T>::zeros(self.n, r);
-        work.copy_from(rhs.rb());
+        let pos = &self.ord.pos;
         let par = faer::get_global_parallelism();
-        let amax = self
-            .ord
-            .nodes
-            .iter()
-            .map(|n| 6 * n.own.len())
-            .max()
-            .unwrap_or(0);
-        let bmax = self
-            .ord
-            .nodes
-            .iter()
-            .map(|n| 6 * n.bnd.len())
-            .max()
-            .unwrap_or(0);
-        let mut buf1 = vec![T::zero_impl(); amax * r];
-        let mut buf2 = vec![T::zero_impl(); bmax * r];
-        let gather = |w: &Mat<T>, sph: &[usize], dst: &mut [T]| {
-            let len = 6 * sph.len();
-            for j in 0..r {
-                let col = w.col_as_slice(j);
-                let d = &mut dst[j * len..(j + 1) * len];
-                for (i, &s) in sph.iter().enumerate() {
-                    d[6 * i..6 * i + 6].copy_from_slice(&col[6 * s..6 * s + 6]);
+        let mut w = vec![T::zero_impl(); n * r];
+        w.par_chunks_mut(6 * r).enumerate().for_each(|(p, chunk)| {
+            let v = self.inv_pos[p];
+            for k in 0..6 {
+                for j in 0..r {
+                    chunk[k * r + j] = rhs[(6 * v + k, j)];
                 }
             }
-        };
-        let scatter = |w: &mut Mat<T>, sph: &[usize], src: &[T], sub: bool| {
-            let len = 6 * sph.len();
+        });
+        for &root in &self.roots {
+            let nd = &self.ord.nodes[root];
+            let (lo, end) = (nd.lo, nd.start + nd.own.len());
+            let sl = &mut w[6 * lo * r..6 * end * r];
+            self.forward(root, sl, r, par);
+            self.backward(root, sl, Mat::zeros(0, r), r, par);
+        }
+        let wr = &w;
+        let cols: Vec<Vec<T>> = (0..r)
+            .into_par_iter()
+            .map(|j| {
+                (0..n)
+                    .map(|i| wr[(6 * pos[i / 6] + i % 6) * r + j])
+                    .collect()
+            })
+            .collect();
+        for (j, c) in cols.iter().enumerate() {
+            for (i, &v) in c.iter().enumerate() {
+                rhs[(i, j)] = v;
+            }
+        }
+    }
+
+    /// Splits a subtree's slice into its children's slices (in order) and its own rows.
+    fn split_children<'a>(
+        &self,
+        i: usize,
+        w: &'a mut [T],
+        r: usize,
+    ) -> (Vec<&'a mut [T]>, &'a mut [T]) {
+        let nd = &self.ord.nodes[i];
+        let mut rest = w;
+        let mut at = nd.lo;
+        let mut parts = Vec::with_capacity(nd.children.len());
+        for &c in &nd.children {
+            let cn = &self.ord.nodes[c];
+            debug_assert_eq!(cn.lo, at);
+            let end = cn.start + cn.own.len();
+            let (head, tail) = rest.split_at_mut(6 * (end - at) * r);
+            parts.push(head);
+            rest = tail;
+            at = end;
+        }
+        (parts, rest)
+    }
+
+    /// Runs `f` on every child with its slice, siblings in parallel when large (then each
+    /// sequential inside; otherwise they inherit `par`).
+    fn for_children<'a, A: Send>(
+        &self,
+        i: usize,
+        parts: Vec<&'a mut [T]>,
+        args: Vec<A>,
+        par: Par,
+        f: &(dyn Fn(usize, &'a mut [T], A, Par) -> Mat<T> + Sync),
+    ) -> Vec<Mat<T>>
+    where
+        T: Send + Sync,
+    {
+        let ch = &self.ord.nodes[i].children;
+        let big = parts.iter().map(|p| p.len()).sum::<usize>() >= PAR_SOLVE_MIN;
+        if ch.len() == 2 && big {
+            let mut it = parts.into_iter().zip(args);
+            let (p0, a0) = it.next().unwrap_or_else(|| unreachable!());
+            let (p1, a1) = it.next().unwrap_or_else(|| unreachable!());
+            let (x, y) = rayon::join(|| f(ch[0], p0, a0, Par::Seq), || f(ch[1], p1, a1, Par::Seq));
+            vec![x, y]
+        } else {
+            ch.iter()
+                .zip(parts.into_iter().zip(args))
+                .map(|(&c, (p, a))| f(c, p, a, par))
+                .collect()
+        }
+    }
+
+    /// Forward elimination of subtree `i` (its slice `w`); returns the update of its
+    /// boundary rows (b x r, column-major), to be added there.
+    fn forward(&self, i: usize, w: &mut [T], r: usize, par: Par) -> Mat<T> {
+        let nd = &self.ord.nodes[i];
+        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (parts, own) = self.split_children(i, w, r);
+        let nargs = parts.len();
+        let deltas = self.for_children(i, parts, vec![(); nargs], par, &|c, p, (), q| {
+            self.forward(c, p, r, q)
+        });
+        // own rows (column-major copy) and the boundary update, with the children's updates
+        let mut y = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
+        let mut delta = Mat::<T>::zeros(b, r);
+        for (&c, dc) in nd.children.iter().zip(&deltas) {
             for j in 0..r {
-                let col = w.col_as_slice_mut(j);
-                let s = &src[j * len..(j + 1) * len];
-                for (i, &v) in sph.iter().enumerate() {
-                    let d = &mut col[6 * v..6 * v + 6];
-                    if sub {
-                        for t in 0..6 {
-                            d[t] = d[t] - s[6 * i + t];
-                        }
+                let src = dc.col_as_slice(j);
+                for (k, &li) in self.cmap[c].iter().enumerate() {
+                    let (dst, at) = if li < no {
+                        (y.col_as_slice_mut(j), 6 * li)
                     } else {
-                        d.copy_from_slice(&s[6 * i..6 * i + 6]);
+                        (delta.col_as_slice_mut(j), 6 * (li - no))
+                    };
+                    for t in 0..6 {
+                        dst[at + t] = dst[at + t] + src[6 * k + t];
                     }
-                }
-            }
-        };
-        // forward
-        for (nd, num) in self.ord.nodes.iter().zip(&self.nums) {
-            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
-            let b1 = &mut buf1[..a * r];
-            let b2 = &mut buf2[..b * r];
-            match num {
-                NodeNum::Empty => continue,
-                NodeNum::Ldl { l } => {
-                    gather(&work, &nd.own, b1);
-                    let mut y = MatMut::from_column_major_slice_mut(b1, a, r);
-                    faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
-                        l.as_ref().subrows(0, a),
-                        y.rb_mut(),
-                        par,
-                    );
-                    if b > 0 {
-                        let mut u = MatMut::from_column_major_slice_mut(b2, b, r);
-                        faer::linalg::matmul::matmul(
-                            u.rb_mut(),
-                            faer::Accum::Replace,
-                            l.as_ref().subrows(a, b),
-                            y.rb(),
-                            T::one_impl(),
-                            par,
-                        );
-                        scatter(&mut work, &nd.bnd, b2, true);
-                    }
-                    let mut y = MatMut::from_column_major_slice_mut(&mut buf1[..a * r], a, r);
-                    for k in 0..a {
-                        let inv = T::recip_impl(&l[(k, k)]);
-                        for j in 0..r {
-                            y[(k, j)] = y[(k, j)] * inv;
-                        }
-                    }
-                    scatter(&mut work, &nd.own, &buf1[..a * r], false);
-                }
-                NodeNum::Lu { lu, x } => {
-                    gather(&work, &nd.own, b1);
-                    if b > 0 {
-                        // F21 F11^-1 b1 = X^T b1
-                        let mut u = MatMut::from_column_major_slice_mut(b2, b, r);
-                        faer::linalg::matmul::matmul(
-                            u.rb_mut(),
-                            faer::Accum::Replace,
-                            x.transpose(),
-                            MatRef::from_column_major_slice(b1, a, r),
-                            T::one_impl(),
-                            par,
-                        );
-                        scatter(&mut work, &nd.bnd, b2, true);
-                    }
-                    lu.solve_in_place(MatMut::from_column_major_slice_mut(b1, a, r));
-                    scatter(&mut work, &nd.own, b1, false);
                 }
             }
         }
-        // backward
-        for (nd, num) in self.ord.nodes.iter().zip(&self.nums).rev() {
-            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
-            let b1 = &mut buf1[..a * r];
-            let b2 = &mut buf2[..b * r];
-            match num {
-                NodeNum::Empty => continue,
-                NodeNum::Ldl { l } => {
-                    gather(&work, &nd.own, b1);
-                    let mut z = MatMut::from_column_major_slice_mut(b1, a, r);
-                    if b > 0 {
-                        gather(&work, &nd.bnd, b2);
-                        faer::linalg::matmul::matmul(
-                            z.rb_mut(),
-                            faer::Accum::Add,
-                            l.as_ref().subrows(a, b).transpose(),
-                            MatRef::from_column_major_slice(b2, b, r),
-                            neg_one::<T>(),
-                            par,
-                        );
-                    }
-                    faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
-                        l.as_ref().subrows(0, a).transpose(),
-                        z.rb_mut(),
-                        par,
-                    );
-                    scatter(&mut work, &nd.own, &buf1[..a * r], false);
-                }
-                NodeNum::Lu { x, .. } => {
-                    if b == 0 {
-                        continue;
-                    }
-                    gather(&work, &nd.own, b1);
-                    gather(&work, &nd.bnd, b2);
+        drop(deltas);
+        match &self.nums[i] {
+            NodeNum::Empty => {}
+            NodeNum::Ldl { l } => {
+                faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
+                    l.as_ref().subrows(0, a),
+                    y.as_mut(),
+                    par,
+                );
+                if b > 0 {
                     faer::linalg::matmul::matmul(
-                        MatMut::from_column_major_slice_mut(b1, a, r),
+                        delta.as_mut(),
                         faer::Accum::Add,
-                        x.as_ref(),
-                        MatRef::from_column_major_slice(b2, b, r),
+                        l.as_ref().subrows(a, b),
+                        y.as_ref(),
                         neg_one::<T>(),
                         par,
                     );
-                    scatter(&mut work, &nd.own, b1, false);
+                }
+                for k in 0..a {
+                    let inv = T::recip_impl(&l[(k, k)]);
+                    for j in 0..r {
+                        y[(k, j)] = y[(k, j)] * inv;
+                    }
+                }
+            }
+            NodeNum::Lu { lu, x } => {
+                if b > 0 {
+                    // F21 F11^-1 b1 = X^T b1
+                    faer::linalg::matmul::matmul(
+                        delta.as_mut(),
+                        faer::Accum::Add,
+                        x.transpose(),
+                        y.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+                lu.solve_in_place(y.as_mut());
+            }
+        }
+        for k in 0..a {
+            for j in 0..r {
+                own[k * r + j] = y[(k, j)];
+            }
+        }
+        delta
+    }
+
+    /// Backward substitution of subtree `i` given the solution `x2` at its boundary rows
+    /// (b x r, column-major).
+    fn backward(&self, i: usize, w: &mut [T], x2: Mat<T>, r: usize, par: Par) -> Mat<T> {
+        let nd = &self.ord.nodes[i];
+        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (parts, own) = self.split_children(i, w, r);
+        let mut z = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
+        match &self.nums[i] {
+            NodeNum::Empty => {}
+            NodeNum::Ldl { l } => {
+                if b > 0 {
+                    faer::linalg::matmul::matmul(
+                        z.as_mut(),
+                        faer::Accum::Add,
+                        l.as_ref().subrows(a, b).transpose(),
+                        x2.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+                faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
+                    l.as_ref().subrows(0, a).transpose(),
+                    z.as_mut(),
+                    par,
+                );
+            }
+            NodeNum::Lu { x, .. } => {
+                if b > 0 {
+                    faer::linalg::matmul::matmul(
+                        z.as_mut(),
+                        faer::Accum::Add,
+                        x.as_ref(),
+                        x2.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
                 }
             }
         }
-        rhs.copy_from(&work);
+        for k in 0..a {
+            for j in 0..r {
+                own[k * r + j] = z[(k, j)];
+            }
+        }
+        let args: Vec<Mat<T>> = nd
+            .children
+            .iter()
+            .map(|&c| {
+                let m = &self.cmap[c];
+                let mut xc = Mat::<T>::zeros(6 * m.len(), r);
+                for j in 0..r {
+                    let (zc, bc) = (z.col_as_slice(j), x2.col_as_slice(j));
+                    let dst = xc.col_as_slice_mut(j);
+                    for (k, &li) in m.iter().enumerate() {
+                        let src = if li < no {
+                            &zc[6 * li..6 * li + 6]
+                        } else {
+                            &bc[6 * (li - no)..6 * (li - no) + 6]
+                        };
+                        dst[6 * k..6 * k + 6].copy_from_slice(src);
+                    }
+                }
+                xc
+            })
+            .collect();
+        drop(z);
+        self.for_children(i, parts, args, par, &|c, p, xc, q| {
+            self.backward(c, p, xc, r, q)
+        });
+        Mat::new()
     }
 
     /// Stored entries of the factor.
