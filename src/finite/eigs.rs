@@ -94,7 +94,7 @@ pub enum Factorization {
 }
 
 /// Leaf size (spheres) of the nested dissection.
-const ND_LEAF: usize = 48;
+const ND_LEAF: usize = 24;
 
 /// A factorised shifted matrix of either kind.
 enum Factor<T: faer::traits::ComplexField> {
@@ -340,7 +340,16 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
             }
         }
     });
-    Mat::from_fn(n, r, |i, j| yt[i * r + j])
+    let mut y = Mat::<c64>::zeros(n, r);
+    y.as_mut()
+        .par_col_iter_mut()
+        .enumerate()
+        .for_each(|(j, mut col)| {
+            for i in 0..n {
+                col[i] = yt[i * r + j];
+            }
+        });
+    y
 }
 
 /// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
@@ -573,19 +582,27 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let u = x.subrows(0, n);
         let v = x.subrows(n, n);
         // rhs = M v + (D + s M) u
-        let du = apply_block(mat, &mat.d, u);
-        let mut rhs = Mat::<c64>::from_fn(n, bb, |i, j| {
-            v[(i, j)] * dm[i] + du[(i, j)] + sc * u[(i, j)] * dm[i]
-        });
+        let mut rhs = apply_block(mat, &mat.d, u);
+        rhs.as_mut()
+            .par_col_iter_mut()
+            .enumerate()
+            .for_each(|(j, mut col)| {
+                for i in 0..n {
+                    col[i] += v[(i, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                }
+            });
         lu.solve_in_place(rhs.as_mut());
         let mut out = Mat::<c64>::zeros(2 * n, bb);
-        for j in 0..bb {
-            for i in 0..n {
-                let xi = -rhs[(i, j)];
-                out[(i, j)] = xi;
-                out[(i + n, j)] = u[(i, j)] + sc * xi;
-            }
-        }
+        out.as_mut()
+            .par_col_iter_mut()
+            .enumerate()
+            .for_each(|(j, mut col)| {
+                for i in 0..n {
+                    let xi = -rhs[(i, j)];
+                    col[i] = xi;
+                    col[i + n] = u[(i, j)] + sc * xi;
+                }
+            });
         op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };

@@ -557,7 +557,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// factorisation does), backward substitution passes the boundary's solution down, and
     /// sibling subtrees run in parallel (coarse tasks, which keep both cores busy and degrade
     /// gracefully when another process holds one; the per-front products run sequentially).
-    pub fn solve_in_place(&self, mut rhs: MatMut<'_, T>) {
+    pub fn solve_in_place(&self, rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
         let n = self.n;
         if r == 0 || n == 0 {
@@ -582,19 +582,14 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             self.backward(root, sl, Mat::zeros(0, r), r, par);
         }
         let wr = &w;
-        let cols: Vec<Vec<T>> = (0..r)
-            .into_par_iter()
-            .map(|j| {
-                (0..n)
-                    .map(|i| wr[(6 * pos[i / 6] + i % 6) * r + j])
-                    .collect()
-            })
-            .collect();
-        for (j, c) in cols.iter().enumerate() {
-            for (i, &v) in c.iter().enumerate() {
-                rhs[(i, j)] = v;
+        rhs.par_col_iter_mut().enumerate().for_each(|(j, mut col)| {
+            for v in 0..n / 6 {
+                let at = 6 * pos[v] * r + j;
+                for k in 0..6 {
+                    col[6 * v + k] = wr[at + k * r];
+                }
             }
-        }
+        });
     }
 
     /// Splits a subtree's slice into its children's slices (in order) and its own rows.
