@@ -64,7 +64,8 @@ pub struct ModeOptions {
     pub tol: f64,
     /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120)).
+    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120), at least 200 for a
+    /// block of up to 12).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
     /// Relative gap below which two eigenvalues belong to one cluster.
@@ -358,8 +359,14 @@ fn default_block(o: &ModeOptions) -> usize {
     o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
+/// Default subspace: max(2 want + 4 b, 6 b, 120), and at least 200 for blocks of up to 12
+/// columns, whose applications each add little to the space: at 120 they restart often and
+/// stagnate on dense spectra (FCC free 16^3, block 8: 4,088 columns and 71 restarts at 120,
+/// 1,056 and 9 at 200; free 12^3: 728 against 480).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
-    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b).max(120))
+    let floor = if b <= 12 { 200 } else { 120 };
+    o.max_dim
+        .unwrap_or((2 * want + 4 * b).max(6 * b).max(floor))
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.

@@ -1,5 +1,5 @@
-//! A multifrontal sparse LU of the block's matrices (Q(s) = s^2 M + s D + K, or K - sigma M),
-//! ordered by a nested dissection of the block's own contact graph.
+//! A multifrontal sparse factorisation of the block's matrices (Q(s) = s^2 M + s D + K, or
+//! K - sigma M), ordered by a nested dissection of the block's own contact graph.
 //!
 //! faer's sparse LU orders columns with COLAMD and bounds the factor by the pattern of
 //! A^T A; on these 3-D contact graphs that fills badly (an FCC 8^3 periodic block: 10 s, 1.9 GB).
@@ -7,11 +7,14 @@
 //! on spheres: recursive coordinate bisection of the sphere graph (the separator is the layer
 //! of one half that touches the other, which for a periodic axis includes the wrap-around
 //! layer), fronts assembled from the 6x6 blocks and the children's update matrices
-//! (extend-add), and a dense LU with partial pivoting inside each front's pivot block
-//! (F11 = P L U; X = F11^-1 F12; update F22 - F21 X). The matrices are symmetric (complex
-//! symmetric for Q(s)), so the update is computed as its lower triangle only and the factor
-//! keeps X alone (F21 F11^-1 = X^T): half the off-diagonal storage of an LU. Solves with many
-//! right-hand sides run as dense matrix products per front.
+//! (extend-add, lower triangles only: the matrices are symmetric, complex symmetric for Q(s)).
+//! Each front's pivot columns [F11; F21] get an unpivoted LDL^T (recursive on columns, so
+//! the work is in large products) and F22 the update F22 - L21 D L21^T: half the flops and
+//! storage of an LU. Q(s)'s imaginary part s D is positive semidefinite, where symmetric
+//! elimination without pivoting is stable; a front that meets a zero pivot or a multiplier
+//! above `LDL_GROWTH` (an indefinite real K - sigma M can) is redone with partial-pivoting
+//! LU of F11 and X = F11^-1 F12. Solves with many right-hand sides run as dense products per
+//! front, sibling subtrees in parallel.
 
 use crate::finite::assemble::Matrices;
 use faer::linalg::matmul::triangular::BlockStructure;
