@@ -64,7 +64,8 @@ pub struct ModeOptions {
     pub tol: f64,
     /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120)).
+    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120), at least 200 for a
+    /// block of up to 12).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
     /// Relative gap below which two eigenvalues belong to one cluster.
@@ -94,7 +95,7 @@ pub enum Factorization {
 }
 
 /// Leaf size (spheres) of the nested dissection.
-const ND_LEAF: usize = 48;
+const ND_LEAF: usize = 24;
 
 /// A factorised shifted matrix of either kind.
 enum Factor<T: faer::traits::ComplexField> {
@@ -245,6 +246,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
         let w = roots[i];
         let c = reps.iter().position(|r| {
             (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+                || both_zero(*r, w)
         });
         let c = c.unwrap_or_else(|| {
             reps.push(w);
@@ -261,6 +263,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
 fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
     let (da, db) = ((a - w0).norm(), (b - w0).norm());
     (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm()) + ZERO_ROOT_TOL
+        || both_zero(a, b)
         || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
 
@@ -270,6 +273,7 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
     for &w in ws {
         match reps.iter_mut().find(|(r, _)| {
             (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
+                || both_zero(*r, w)
         }) {
             Some(e) => e.1 += 1,
             None => reps.push((w, 1)),
@@ -280,6 +284,12 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
 
 /// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
+
+/// Both roots are w = 0 to [`ZERO_ROOT_TOL`]: one cluster, although two of them scattered
+/// on opposite sides of 0 can be further apart than the tolerance.
+fn both_zero(a: C64, b: C64) -> bool {
+    a.norm() <= ZERO_ROOT_TOL && b.norm() <= ZERO_ROOT_TOL
+}
 
 fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
     let nrm = x
@@ -331,7 +341,16 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
             }
         }
     });
-    Mat::from_fn(n, r, |i, j| yt[i * r + j])
+    let mut y = Mat::<c64>::zeros(n, r);
+    y.as_mut()
+        .par_col_iter_mut()
+        .enumerate()
+        .for_each(|(j, mut col)| {
+            for i in 0..n {
+                col[i] = yt[i * r + j];
+            }
+        });
+    y
 }
 
 /// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
@@ -340,8 +359,14 @@ fn default_block(o: &ModeOptions) -> usize {
     o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
+/// Default subspace: max(2 want + 4 b, 6 b, 120), and at least 200 for blocks of up to 12
+/// columns, whose applications each add little to the space: at 120 they restart often and
+/// stagnate on dense spectra (FCC free 16^3, block 8: 4,088 columns and 71 restarts at 120,
+/// 1,056 and 9 at 200; free 12^3: 728 against 480).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
-    o.max_dim.unwrap_or((2 * want + 4 * b).max(6 * b).max(120))
+    let floor = if b <= 12 { 200 } else { 120 };
+    o.max_dim
+        .unwrap_or((2 * want + 4 * b).max(6 * b).max(floor))
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
@@ -564,19 +589,27 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let u = x.subrows(0, n);
         let v = x.subrows(n, n);
         // rhs = M v + (D + s M) u
-        let du = apply_block(mat, &mat.d, u);
-        let mut rhs = Mat::<c64>::from_fn(n, bb, |i, j| {
-            v[(i, j)] * dm[i] + du[(i, j)] + sc * u[(i, j)] * dm[i]
-        });
+        let mut rhs = apply_block(mat, &mat.d, u);
+        rhs.as_mut()
+            .par_col_iter_mut()
+            .enumerate()
+            .for_each(|(j, mut col)| {
+                for i in 0..n {
+                    col[i] += v[(i, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                }
+            });
         lu.solve_in_place(rhs.as_mut());
         let mut out = Mat::<c64>::zeros(2 * n, bb);
-        for j in 0..bb {
-            for i in 0..n {
-                let xi = -rhs[(i, j)];
-                out[(i, j)] = xi;
-                out[(i + n, j)] = u[(i, j)] + sc * xi;
-            }
-        }
+        out.as_mut()
+            .par_col_iter_mut()
+            .enumerate()
+            .for_each(|(j, mut col)| {
+                for i in 0..n {
+                    let xi = -rhs[(i, j)];
+                    col[i] = xi;
+                    col[i + n] = u[(i, j)] + sc * xi;
+                }
+            });
         op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };

@@ -1,5 +1,5 @@
-//! A multifrontal sparse LU of the block's matrices (Q(s) = s^2 M + s D + K, or K - sigma M),
-//! ordered by a nested dissection of the block's own contact graph.
+//! A multifrontal sparse factorisation of the block's matrices (Q(s) = s^2 M + s D + K, or
+//! K - sigma M), ordered by a nested dissection of the block's own contact graph.
 //!
 //! faer's sparse LU orders columns with COLAMD and bounds the factor by the pattern of
 //! A^T A; on these 3-D contact graphs that fills badly (an FCC 8^3 periodic block: 10 s, 1.9 GB).
@@ -7,23 +7,30 @@
 //! on spheres: recursive coordinate bisection of the sphere graph (the separator is the layer
 //! of one half that touches the other, which for a periodic axis includes the wrap-around
 //! layer), fronts assembled from the 6x6 blocks and the children's update matrices
-//! (extend-add), and a dense LU with partial pivoting inside each front's pivot block
-//! (F11 = P L U; X = F11^-1 F12; update F22 - F21 X). The matrices are symmetric (complex
-//! symmetric for Q(s)), so the update is computed as its lower triangle only and the factor
-//! keeps X alone (F21 F11^-1 = X^T): half the off-diagonal storage of an LU. Solves with many
-//! right-hand sides run as dense matrix products per front.
+//! (extend-add, lower triangles only: the matrices are symmetric, complex symmetric for Q(s)).
+//! Each front's pivot columns [F11; F21] get an unpivoted LDL^T (recursive on columns, so
+//! the work is in large products) and F22 the update F22 - L21 D L21^T: half the flops and
+//! storage of an LU. Q(s)'s imaginary part s D is positive semidefinite, where symmetric
+//! elimination without pivoting is stable; a front that meets a zero pivot or a multiplier
+//! above `LDL_GROWTH` (an indefinite real K - sigma M can) is redone with partial-pivoting
+//! LU of F11 and X = F11^-1 F12. Solves with many right-hand sides run as dense products per
+//! front, sibling subtrees in parallel.
 
 use crate::finite::assemble::Matrices;
 use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::traits::ComplexField;
-use faer::{Mat, MatMut};
+use faer::{Mat, MatMut, Par};
+use rayon::prelude::*;
 
 /// Nested-dissection tree over spheres.
 #[derive(Debug, Clone)]
 pub struct Ordering {
     /// Tree nodes in postorder (children before parents); each holds its own spheres.
     nodes: Vec<NodeSym>,
+    /// Elimination position of each sphere.
+    pos: Vec<usize>,
 }
 
 #[derive(Debug, Clone)]
@@ -32,6 +39,10 @@ struct NodeSym {
     children: Vec<usize>,
     /// Later spheres coupled to this node's subtree (sorted by elimination position).
     bnd: Vec<usize>,
+    /// The subtree's spheres are the positions lo..start + own.len(), its own ones from
+    /// start (postorder makes every subtree a contiguous range).
+    lo: usize,
+    start: usize,
 }
 
 fn nd_recurse(
@@ -48,6 +59,8 @@ fn nd_recurse(
             own: verts,
             children: vec![],
             bnd: vec![],
+            lo: 0,
+            start: 0,
         });
         return nodes.len() - 1;
     }
@@ -86,6 +99,8 @@ fn nd_recurse(
             own: sorted,
             children: vec![],
             bnd: vec![],
+            lo: 0,
+            start: 0,
         });
         return nodes.len() - 1;
     }
@@ -119,6 +134,8 @@ fn nd_recurse(
         own: sep,
         children,
         bnd: vec![],
+        lo: 0,
+        start: 0,
     });
     nodes.len() - 1
 }
@@ -145,8 +162,15 @@ impl Ordering {
         // elimination positions (postorder = push order)
         let mut pos = vec![0usize; ns];
         let mut p = 0;
-        for nd in &nodes {
-            for &v in &nd.own {
+        for i in 0..nodes.len() {
+            nodes[i].start = p;
+            nodes[i].lo = nodes[i]
+                .children
+                .iter()
+                .map(|&c| nodes[c].lo)
+                .min()
+                .unwrap_or(p);
+            for &v in &nodes[i].own {
                 pos[v] = p;
                 p += 1;
             }
@@ -175,7 +199,7 @@ impl Ordering {
             set.dedup();
             nodes[i].bnd = set;
         }
-        Self { nodes }
+        Self { nodes, pos }
     }
 
     /// Predicted real floating-point operations of a complex factorisation.
@@ -209,207 +233,577 @@ impl Ordering {
     }
 }
 
-struct NodeNum<T: ComplexField> {
-    lu: Option<PartialPivLu<T>>,
-    /// X = F11^-1 F12. The matrix is symmetric (complex symmetric, not Hermitian), so
-    /// F21 F11^-1 = X^T and F21 need not be kept.
-    x: Mat<T>,
+/// One front's factor.
+enum NodeNum<T: ComplexField> {
+    /// No pivots (an empty separator): the children's updates pass through.
+    Empty,
+    /// Unpivoted LDL^T of the front's pivot columns: `l` is f x a, rows 0..a hold L11 (unit
+    /// lower, D on the diagonal), rows a..f hold L21. Q(s) is complex symmetric with a
+    /// positive semidefinite imaginary part (the damping), where symmetric elimination
+    /// without pivoting is stable; half the flops and the storage of an LU.
+    Ldl { l: Mat<T> },
+    /// Partial-pivoting LU of F11 and X = F11^-1 F12 (F21 F11^-1 = X^T by symmetry): the
+    /// fallback when LDL^T meets a zero pivot or large multipliers (e.g. indefinite real
+    /// K - sigma M).
+    Lu { lu: PartialPivLu<T>, x: Mat<T> },
 }
 
 /// The numeric factorisation.
 pub struct FrontalLu<T: ComplexField> {
     ord: Ordering,
     nums: Vec<NodeNum<T>>,
+    /// For each node, the positions of its boundary spheres in its parent's front
+    /// (own, then boundary).
+    cmap: Vec<Vec<usize>>,
+    /// Nodes without a parent.
+    roots: Vec<usize>,
+    /// Sphere at each elimination position.
+    inv_pos: Vec<usize>,
     n: usize,
+    stored: usize,
+    lu_fronts: usize,
 }
 
 /// Error when a front's pivot block is singular.
 #[derive(Debug, Clone)]
 pub struct Singular;
 
-impl<T: ComplexField + Copy> FrontalLu<T> {
+/// Largest multiplier |L_ij| accepted from the unpivoted LDL^T before the front is redone
+/// with partial pivoting (Bunch-Kaufman bounds it by 2.6; growth this size still leaves
+/// ~1e-13 relative accuracy).
+const LDL_GROWTH: f64 = 1e3;
+
+/// Solve work (entries of a subtree's slice) above which sibling subtrees run in parallel.
+const PAR_SOLVE_MIN: usize = 1 << 14;
+
+/// Columns at which the recursive LDL^T switches to column-by-column elimination.
+const LDL_BASE: usize = 32;
+
+fn neg_one<T: ComplexField>() -> T {
+    -T::one_impl()
+}
+
+/// In-place unpivoted LDL^T of the m x c panel `p` (m >= c; the top c x c block is the
+/// diagonal block, its lower triangle used). Recursive on columns so that the work is in
+/// large matrix products. Fails on a zero or non-finite pivot.
+fn ldl_panel<T: ComplexField + Copy>(mut p: MatMut<'_, T>, par: Par) -> Result<(), Singular> {
+    let (m, c) = (p.nrows(), p.ncols());
+    if c <= LDL_BASE {
+        let mut w = Mat::<T>::zeros(c, 1);
+        for k in 0..c {
+            if k > 0 {
+                // column k -= L[k.., 0..k] (D l_k)
+                for j in 0..k {
+                    w[(j, 0)] = p[(j, j)] * p[(k, j)];
+                }
+                let (left, mut right) = p.rb_mut().split_at_col_mut(k);
+                faer::linalg::matmul::matmul(
+                    right.rb_mut().submatrix_mut(k, 0, m - k, 1),
+                    faer::Accum::Add,
+                    left.rb().submatrix(k, 0, m - k, k),
+                    w.as_ref().subrows(0, k),
+                    neg_one::<T>(),
+                    Par::Seq,
+                );
+            }
+            let d = p[(k, k)];
+            if !T::is_finite_impl(&d) || T::abs_impl(&d) == T::Real::zero_impl() {
+                return Err(Singular);
+            }
+            let inv = T::recip_impl(&d);
+            for i in k + 1..m {
+                p[(i, k)] = p[(i, k)] * inv;
+            }
+        }
+        return Ok(());
+    }
+    let c1 = c / 2;
+    let c2 = c - c1;
+    ldl_panel(p.rb_mut().subcols_mut(0, c1), par)?;
+    {
+        let (left, right) = p.rb_mut().split_at_col_mut(c1);
+        let w = Mat::<T>::from_fn(c2, c1, |i, j| left[(c1 + i, j)] * left[(j, j)]);
+        let below = left.rb().subrows(c1, m - c1);
+        let (top, bot) = right.subrows_mut(c1, m - c1).split_at_row_mut(c2);
+        faer::linalg::matmul::triangular::matmul(
+            top,
+            BlockStructure::TriangularLower,
+            faer::Accum::Add,
+            below.subrows(0, c2),
+            BlockStructure::Rectangular,
+            w.transpose(),
+            BlockStructure::Rectangular,
+            neg_one::<T>(),
+            par,
+        );
+        if m > c {
+            faer::linalg::matmul::matmul(
+                bot,
+                faer::Accum::Add,
+                below.subrows(c2, m - c),
+                w.transpose(),
+                neg_one::<T>(),
+                par,
+            );
+        }
+    }
+    ldl_panel(p.submatrix_mut(c1, c1, m - c1, c2), par)
+}
+
+impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
+    /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
+    /// b x b F22 (lower triangle), from the original entries of the own columns and the
+    /// children's update matrices (extend-add). `loc` maps spheres to front positions.
+    fn assemble(
+        ord: &Ordering,
+        i: usize,
+        mat: &Matrices,
+        val: &[T],
+        updates: &[Option<Mat<T>>],
+        loc: &[usize],
+    ) -> (Mat<T>, Mat<T>) {
+        let nd = &ord.nodes[i];
+        let a = 6 * nd.own.len();
+        let b = 6 * nd.bnd.len();
+        let f = a + b;
+        let mut p = Mat::<T>::zeros(f, a);
+        let mut f22 = Mat::<T>::zeros(b, b);
+        for (lp, &sp) in nd.own.iter().enumerate() {
+            for cj in 0..6 {
+                let col = 6 * sp + cj;
+                let fc = 6 * lp + cj;
+                let dst = p.col_as_slice_mut(fc);
+                for idx in mat.col_ptr[col]..mat.col_ptr[col + 1] {
+                    let r = mat.row_idx[idx];
+                    let lq = loc[r / 6];
+                    if lq == usize::MAX {
+                        continue;
+                    }
+                    let fr = 6 * lq + r % 6;
+                    if fr >= fc {
+                        dst[fr] = val[idx];
+                    }
+                }
+            }
+        }
+        for &c in &ord.nodes[i].children {
+            let Some(u) = &updates[c] else { continue };
+            let cb = &ord.nodes[c].bnd;
+            let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();
+            for (kj, &gj0) in cm.iter().enumerate() {
+                for cjj in 0..6 {
+                    let cj = 6 * kj + cjj;
+                    let gj = gj0 + cjj;
+                    let src = u.col_as_slice(cj);
+                    let (dst, off) = if gj < a {
+                        (p.col_as_slice_mut(gj), 0)
+                    } else {
+                        (f22.col_as_slice_mut(gj - a), a)
+                    };
+                    // the diagonal 6x6 block: rows from the diagonal down
+                    for t in cjj..6 {
+                        let v = dst[gj0 - off + t] + src[6 * kj + t];
+                        dst[gj0 - off + t] = v;
+                    }
+                    for (ki, &gi0) in cm.iter().enumerate().skip(kj + 1) {
+                        let s = &src[6 * ki..6 * ki + 6];
+                        let d = &mut dst[gi0 - off..gi0 - off + 6];
+                        for t in 0..6 {
+                            d[t] = d[t] + s[t];
+                        }
+                    }
+                }
+            }
+        }
+        (p, f22)
+    }
+
     /// Factorises the matrix with the block pattern of `mat` and values `val` (on that
     /// pattern, symmetric).
     pub fn factor(ord: &Ordering, mat: &Matrices, val: &[T]) -> Result<Self, Singular> {
+        Self::factor_with(ord, mat, val, LDL_GROWTH)
+    }
+
+    /// [`Self::factor`] with the multiplier bound of the LDL^T (0: every front by LU).
+    fn factor_with(
+        ord: &Ordering,
+        mat: &Matrices,
+        val: &[T],
+        growth: f64,
+    ) -> Result<Self, Singular> {
         let n = mat.n;
         let ns = n / 6;
-        // local index map, reset per node
+        let par = faer::get_global_parallelism();
         let mut loc = vec![usize::MAX; ns];
         let mut updates: Vec<Option<Mat<T>>> = (0..ord.nodes.len()).map(|_| None).collect();
         let mut nums = Vec::with_capacity(ord.nodes.len());
+        let mut stored = 0usize;
+        let mut lu_fronts = 0usize;
         for (i, nd) in ord.nodes.iter().enumerate() {
-            let no = nd.own.len();
-            let f = 6 * (no + nd.bnd.len());
+            let a = 6 * nd.own.len();
+            let b = 6 * nd.bnd.len();
             for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
                 loc[v] = l;
             }
-            let mut fm = Mat::<T>::zeros(f, f);
-            // original entries: columns of own spheres (all rows inside the front), and the
-            // mirrored rows (own rows, bnd columns)
-            for (lp, &p) in nd.own.iter().enumerate() {
-                for cj in 0..6 {
-                    let col = 6 * p + cj;
-                    for idx in mat.col_ptr[col]..mat.col_ptr[col + 1] {
-                        let r = mat.row_idx[idx];
-                        let q = r / 6;
-                        let lq = loc[q];
-                        if lq == usize::MAX {
-                            continue;
-                        }
-                        let (fr, fc) = (6 * lq + r % 6, 6 * lp + cj);
-                        fm[(fr, fc)] = val[idx];
-                        if lq >= no {
-                            fm[(fc, fr)] = val[idx];
-                        }
+            let (mut p, mut f22) = Self::assemble(ord, i, mat, val, &updates, &loc);
+            let num = if a == 0 {
+                NodeNum::Empty
+            } else {
+                let lim = T::Real::from_f64_impl(growth);
+                let ok = growth > 0.0
+                    && ldl_panel(p.as_mut(), par).is_ok()
+                    && (0..a).all(|j| {
+                        p.col_as_slice(j)[j + 1..]
+                            .iter()
+                            .all(|v| T::abs_impl(v) <= lim)
+                    });
+                if ok {
+                    if b > 0 {
+                        // F22 -= L21 D L21^T (lower triangle)
+                        let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
+                        faer::linalg::matmul::triangular::matmul(
+                            f22.as_mut(),
+                            BlockStructure::TriangularLower,
+                            faer::Accum::Add,
+                            p.as_ref().subrows(a, b),
+                            BlockStructure::Rectangular,
+                            w.transpose(),
+                            BlockStructure::Rectangular,
+                            neg_one::<T>(),
+                            par,
+                        );
                     }
-                }
-            }
-            // extend-add of the children's updates
-            for &c in &nd.children {
-                if let Some(u) = updates[c].take() {
-                    let cb = &ord.nodes[c].bnd;
-                    let map: Vec<usize> = cb
-                        .iter()
-                        .flat_map(|&v| (0..6).map(move |k| (v, k)))
-                        .map(|(v, k)| 6 * loc[v] + k)
-                        .collect();
-                    // the update is symmetric and only its lower triangle was computed
-                    for (cj, &gj) in map.iter().enumerate() {
-                        let ucol = u.col_as_slice(cj);
-                        for (ci, &gi) in map.iter().enumerate().skip(cj) {
-                            let uv = ucol[ci];
-                            let v = fm[(gi, gj)] + uv;
-                            fm[(gi, gj)] = v;
-                            if ci != cj {
-                                let v = fm[(gj, gi)] + uv;
-                                fm[(gj, gi)] = v;
+                    stored += p.nrows() * a - a * (a - 1) / 2;
+                    NodeNum::Ldl { l: p }
+                } else {
+                    drop(p);
+                    let (p0, f0) = Self::assemble(ord, i, mat, val, &updates, &loc);
+                    f22 = f0;
+                    let f11 = Mat::<T>::from_fn(
+                        a,
+                        a,
+                        |r, c| {
+                            if r >= c {
+                                p0[(r, c)]
+                            } else {
+                                p0[(c, r)]
                             }
-                        }
+                        },
+                    );
+                    let lu = f11.partial_piv_lu();
+                    drop(f11);
+                    let mut x = p0.as_ref().subrows(a, b).transpose().to_owned();
+                    if b > 0 {
+                        lu.solve_in_place(x.as_mut());
+                        faer::linalg::matmul::triangular::matmul(
+                            f22.as_mut(),
+                            BlockStructure::TriangularLower,
+                            faer::Accum::Add,
+                            p0.as_ref().subrows(a, b),
+                            BlockStructure::Rectangular,
+                            x.as_ref(),
+                            BlockStructure::Rectangular,
+                            neg_one::<T>(),
+                            par,
+                        );
                     }
+                    lu_fronts += 1;
+                    stored += a * a + a * b;
+                    NodeNum::Lu { lu, x }
                 }
+            };
+            for &c in &nd.children {
+                updates[c] = None;
             }
             for &v in nd.own.iter().chain(nd.bnd.iter()) {
                 loc[v] = usize::MAX;
             }
-            let a = 6 * no;
-            let b = f - a;
-            if a == 0 {
-                updates[i] = Some(fm);
-                nums.push(NodeNum {
-                    lu: None,
-                    x: Mat::zeros(0, b),
-                });
-                continue;
-            }
-            let f11 = fm.as_ref().submatrix(0, 0, a, a);
-            let lu = f11.partial_piv_lu();
-            // a zero or non-finite pivot makes the solve blow up: checked by the caller
-            let mut x = fm.as_ref().submatrix(0, a, a, b).to_owned();
             if b > 0 {
-                lu.solve_in_place(x.as_mut());
+                updates[i] = Some(f22);
             }
-            if b > 0 {
-                // U = F22 - F21 X, lower triangle only (U is symmetric)
-                let mut u = fm.as_ref().submatrix(a, a, b, b).to_owned();
-                faer::linalg::matmul::triangular::matmul(
-                    u.as_mut(),
-                    BlockStructure::TriangularLower,
-                    faer::Accum::Add,
-                    fm.as_ref().submatrix(a, 0, b, a),
-                    BlockStructure::Rectangular,
-                    x.as_ref(),
-                    BlockStructure::Rectangular,
-                    -T::one_impl(),
-                    faer::get_global_parallelism(),
-                );
-                updates[i] = Some(u);
+            nums.push(num);
+        }
+        let mut cmap = vec![Vec::new(); ord.nodes.len()];
+        let mut has_parent = vec![false; ord.nodes.len()];
+        for nd in &ord.nodes {
+            for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
+                loc[v] = l;
             }
-            drop(fm);
-            nums.push(NodeNum { lu: Some(lu), x });
+            for &c in &nd.children {
+                has_parent[c] = true;
+                cmap[c] = ord.nodes[c].bnd.iter().map(|&v| loc[v]).collect();
+            }
+            for &v in nd.own.iter().chain(nd.bnd.iter()) {
+                loc[v] = usize::MAX;
+            }
+        }
+        let roots = (0..ord.nodes.len()).filter(|&i| !has_parent[i]).collect();
+        let mut inv_pos = vec![0usize; ns];
+        for (v, &p) in ord.pos.iter().enumerate() {
+            inv_pos[p] = v;
         }
         Ok(Self {
             ord: ord.clone(),
             nums,
+            cmap,
+            roots,
+            inv_pos,
             n,
+            stored,
+            lu_fronts,
         })
     }
 
-    /// Solves A X = B in place (B: n x r).
-    pub fn solve_in_place(&self, mut rhs: MatMut<'_, T>) {
+    /// Solves A X = B in place (B: n x r). The right-hand sides are permuted into
+    /// elimination order, row-major, so that every subtree owns a contiguous slice: forward
+    /// elimination passes each front's update of its boundary to the parent (as the
+    /// factorisation does), backward substitution passes the boundary's solution down, and
+    /// sibling subtrees run in parallel (coarse tasks, which keep both cores busy and degrade
+    /// gracefully when another process holds one; the per-front products run sequentially).
+    pub fn solve_in_place(&self, rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
         let n = self.n;
-        // row-major work copy: sphere v's 6 rows for all columns are contiguous
-        let mut w: Vec<T> = Vec::with_capacity(n * r);
-        for i in 0..n {
+        if r == 0 || n == 0 {
+            return;
+        }
+        let pos = &self.ord.pos;
+        let par = faer::get_global_parallelism();
+        let mut w = vec![T::zero_impl(); n * r];
+        w.par_chunks_mut(6 * r).enumerate().for_each(|(p, chunk)| {
+            let v = self.inv_pos[p];
+            for k in 0..6 {
+                for j in 0..r {
+                    chunk[k * r + j] = rhs[(6 * v + k, j)];
+                }
+            }
+        });
+        for &root in &self.roots {
+            let nd = &self.ord.nodes[root];
+            let (lo, end) = (nd.lo, nd.start + nd.own.len());
+            let sl = &mut w[6 * lo * r..6 * end * r];
+            self.forward(root, sl, r, par);
+            self.backward(root, sl, Mat::zeros(0, r), r, par);
+        }
+        let wr = &w;
+        rhs.par_col_iter_mut().enumerate().for_each(|(j, mut col)| {
+            for v in 0..n / 6 {
+                let at = 6 * pos[v] * r + j;
+                for k in 0..6 {
+                    col[6 * v + k] = wr[at + k * r];
+                }
+            }
+        });
+    }
+
+    /// Splits a subtree's slice into its children's slices (in order) and its own rows.
+    fn split_children<'a>(
+        &self,
+        i: usize,
+        w: &'a mut [T],
+        r: usize,
+    ) -> (Vec<&'a mut [T]>, &'a mut [T]) {
+        let nd = &self.ord.nodes[i];
+        let mut rest = w;
+        let mut at = nd.lo;
+        let mut parts = Vec::with_capacity(nd.children.len());
+        for &c in &nd.children {
+            let cn = &self.ord.nodes[c];
+            debug_assert_eq!(cn.lo, at);
+            let end = cn.start + cn.own.len();
+            let (head, tail) = rest.split_at_mut(6 * (end - at) * r);
+            parts.push(head);
+            rest = tail;
+            at = end;
+        }
+        (parts, rest)
+    }
+
+    /// Runs `f` on every child with its slice, siblings in parallel when large (then each
+    /// sequential inside; otherwise they inherit `par`).
+    fn for_children<'a, A: Send>(
+        &self,
+        i: usize,
+        parts: Vec<&'a mut [T]>,
+        args: Vec<A>,
+        par: Par,
+        f: &(dyn Fn(usize, &'a mut [T], A, Par) -> Mat<T> + Sync),
+    ) -> Vec<Mat<T>>
+    where
+        T: Send + Sync,
+    {
+        let ch = &self.ord.nodes[i].children;
+        let big = parts.iter().map(|p| p.len()).sum::<usize>() >= PAR_SOLVE_MIN;
+        if ch.len() == 2 && big {
+            let mut it = parts.into_iter().zip(args);
+            let (p0, a0) = it.next().unwrap_or_else(|| unreachable!());
+            let (p1, a1) = it.next().unwrap_or_else(|| unreachable!());
+            let (x, y) = rayon::join(|| f(ch[0], p0, a0, Par::Seq), || f(ch[1], p1, a1, Par::Seq));
+            vec![x, y]
+        } else {
+            ch.iter()
+                .zip(parts.into_iter().zip(args))
+                .map(|(&c, (p, a))| f(c, p, a, par))
+                .collect()
+        }
+    }
+
+    /// Forward elimination of subtree `i` (its slice `w`); returns the update of its
+    /// boundary rows (b x r, column-major), to be added there.
+    fn forward(&self, i: usize, w: &mut [T], r: usize, par: Par) -> Mat<T> {
+        let nd = &self.ord.nodes[i];
+        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (parts, own) = self.split_children(i, w, r);
+        let nargs = parts.len();
+        let deltas = self.for_children(i, parts, vec![(); nargs], par, &|c, p, (), q| {
+            self.forward(c, p, r, q)
+        });
+        // own rows (column-major copy) and the boundary update, with the children's updates
+        let mut y = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
+        let mut delta = Mat::<T>::zeros(b, r);
+        for (&c, dc) in nd.children.iter().zip(&deltas) {
             for j in 0..r {
-                w.push(rhs[(i, j)]);
-            }
-        }
-        let gather = |v: &[usize], w: &[T]| -> Mat<T> {
-            let mut m = Mat::<T>::zeros(6 * v.len(), r);
-            for (i, &s) in v.iter().enumerate() {
-                let src = &w[6 * s * r..6 * s * r + 6 * r];
-                for k in 0..6 {
-                    for j in 0..r {
-                        m[(6 * i + k, j)] = src[k * r + j];
-                    }
-                }
-            }
-            m
-        };
-        // forward
-        for (nd, num) in self.ord.nodes.iter().zip(&self.nums) {
-            let Some(lu) = &num.lu else { continue };
-            let b1 = gather(&nd.own, &w);
-            let mut z = b1.clone();
-            lu.solve_in_place(z.as_mut());
-            for (i, &v) in nd.own.iter().enumerate() {
-                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                for k in 0..6 {
-                    for j in 0..r {
-                        dst[k * r + j] = z[(6 * i + k, j)];
-                    }
-                }
-            }
-            if !nd.bnd.is_empty() {
-                // F21 F11^-1 b1 = X^T b1
-                let upd = num.x.transpose() * &b1;
-                for (i, &v) in nd.bnd.iter().enumerate() {
-                    let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                    for k in 0..6 {
-                        for j in 0..r {
-                            dst[k * r + j] = dst[k * r + j] - upd[(6 * i + k, j)];
-                        }
+                let src = dc.col_as_slice(j);
+                for (k, &li) in self.cmap[c].iter().enumerate() {
+                    let (dst, at) = if li < no {
+                        (y.col_as_slice_mut(j), 6 * li)
+                    } else {
+                        (delta.col_as_slice_mut(j), 6 * (li - no))
+                    };
+                    for t in 0..6 {
+                        dst[at + t] = dst[at + t] + src[6 * k + t];
                     }
                 }
             }
         }
-        // backward
-        for (nd, num) in self.ord.nodes.iter().zip(&self.nums).rev() {
-            if num.lu.is_none() || nd.bnd.is_empty() {
-                continue;
-            }
-            let xb = gather(&nd.bnd, &w);
-            let corr = &num.x * &xb;
-            for (i, &v) in nd.own.iter().enumerate() {
-                let dst = &mut w[6 * v * r..6 * v * r + 6 * r];
-                for k in 0..6 {
+        drop(deltas);
+        match &self.nums[i] {
+            NodeNum::Empty => {}
+            NodeNum::Ldl { l } => {
+                faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
+                    l.as_ref().subrows(0, a),
+                    y.as_mut(),
+                    par,
+                );
+                if b > 0 {
+                    faer::linalg::matmul::matmul(
+                        delta.as_mut(),
+                        faer::Accum::Add,
+                        l.as_ref().subrows(a, b),
+                        y.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+                for k in 0..a {
+                    let inv = T::recip_impl(&l[(k, k)]);
                     for j in 0..r {
-                        dst[k * r + j] = dst[k * r + j] - corr[(6 * i + k, j)];
+                        y[(k, j)] = y[(k, j)] * inv;
                     }
                 }
             }
+            NodeNum::Lu { lu, x } => {
+                if b > 0 {
+                    // F21 F11^-1 b1 = X^T b1
+                    faer::linalg::matmul::matmul(
+                        delta.as_mut(),
+                        faer::Accum::Add,
+                        x.transpose(),
+                        y.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+                lu.solve_in_place(y.as_mut());
+            }
         }
-        for i in 0..n {
+        for k in 0..a {
             for j in 0..r {
-                rhs[(i, j)] = w[i * r + j];
+                own[k * r + j] = y[(k, j)];
             }
         }
+        delta
+    }
+
+    /// Backward substitution of subtree `i` given the solution `x2` at its boundary rows
+    /// (b x r, column-major).
+    fn backward(&self, i: usize, w: &mut [T], x2: Mat<T>, r: usize, par: Par) -> Mat<T> {
+        let nd = &self.ord.nodes[i];
+        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (parts, own) = self.split_children(i, w, r);
+        let mut z = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
+        match &self.nums[i] {
+            NodeNum::Empty => {}
+            NodeNum::Ldl { l } => {
+                if b > 0 {
+                    faer::linalg::matmul::matmul(
+                        z.as_mut(),
+                        faer::Accum::Add,
+                        l.as_ref().subrows(a, b).transpose(),
+                        x2.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+                faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
+                    l.as_ref().subrows(0, a).transpose(),
+                    z.as_mut(),
+                    par,
+                );
+            }
+            NodeNum::Lu { x, .. } => {
+                if b > 0 {
+                    faer::linalg::matmul::matmul(
+                        z.as_mut(),
+                        faer::Accum::Add,
+                        x.as_ref(),
+                        x2.as_ref(),
+                        neg_one::<T>(),
+                        par,
+                    );
+                }
+            }
+        }
+        for k in 0..a {
+            for j in 0..r {
+                own[k * r + j] = z[(k, j)];
+            }
+        }
+        let args: Vec<Mat<T>> = nd
+            .children
+            .iter()
+            .map(|&c| {
+                let m = &self.cmap[c];
+                let mut xc = Mat::<T>::zeros(6 * m.len(), r);
+                for j in 0..r {
+                    let (zc, bc) = (z.col_as_slice(j), x2.col_as_slice(j));
+                    let dst = xc.col_as_slice_mut(j);
+                    for (k, &li) in m.iter().enumerate() {
+                        let src = if li < no {
+                            &zc[6 * li..6 * li + 6]
+                        } else {
+                            &bc[6 * (li - no)..6 * (li - no) + 6]
+                        };
+                        dst[6 * k..6 * k + 6].copy_from_slice(src);
+                    }
+                }
+                xc
+            })
+            .collect();
+        drop(z);
+        self.for_children(i, parts, args, par, &|c, p, xc, q| {
+            self.backward(c, p, xc, r, q)
+        });
+        Mat::new()
     }
 
     /// Stored entries of the factor.
     pub fn entries(&self) -> usize {
-        self.ord.factor_entries()
+        self.stored
+    }
+
+    /// Fronts that fell back from LDL^T to a partial-pivoting LU.
+    pub fn lu_fronts(&self) -> usize {
+        self.lu_fronts
     }
 
     pub fn dim(&self) -> usize {
@@ -441,9 +835,17 @@ mod tests {
             let mat = Matrices::assemble(&b, &m);
             let s = num_complex::Complex64::new(0.01, 1.1);
             let q = mat.pencil(s);
-            for leaf in [1, 8, 1000] {
+            for (leaf, growth) in [
+                (1, LDL_GROWTH),
+                (8, LDL_GROWTH),
+                (1000, LDL_GROWTH),
+                (8, 0.0),
+            ] {
                 let ord = Ordering::nested_dissection(&mat, leaf);
-                let lu = FrontalLu::factor(&ord, &mat, q.val()).unwrap();
+                let lu = FrontalLu::factor_with(&ord, &mat, q.val(), growth).unwrap();
+                if growth == 0.0 {
+                    assert!(lu.lu_fronts() > 0);
+                }
                 let rhs = Mat::<c64>::from_fn(mat.n, 3, |i, j| {
                     c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
                 });
@@ -461,6 +863,46 @@ mod tests {
                         })
                         .fold(0.0, f64::max);
                     assert!(err < 1e-10, "{:?} leaf {leaf}: residual {err:e}", l.kind());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frontal_solve_of_an_indefinite_real_matrix() {
+        // K - sigma M inside the spectrum: real symmetric indefinite, where unpivoted
+        // elimination can meet small pivots (those fronts fall back to LU)
+        let l = Lattice::fcc();
+        let m = Model::new(
+            l.clone(),
+            ContactLaw::nondimensional(0.0, 1.0, 0.5).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let b = Block::uniform(&l, [3, 3, 4], Boundary::Periodic).unwrap();
+        let mat = Matrices::assemble(&b, &m);
+        for sigma in [0.37, 1.21, 2.9] {
+            let a = mat.shifted_stiffness(sigma);
+            for (leaf, growth) in [(8, LDL_GROWTH), (8, 0.0), (1000, LDL_GROWTH)] {
+                let ord = Ordering::nested_dissection(&mat, leaf);
+                let lu = FrontalLu::factor_with(&ord, &mat, a.val(), growth).unwrap();
+                let rhs = Mat::<f64>::from_fn(mat.n, 2, |i, j| ((i * 5 + 3 * j) % 13) as f64 - 6.0);
+                let mut x = rhs.clone();
+                lu.solve_in_place(x.as_mut());
+                for j in 0..2 {
+                    let xs: Vec<num_complex::Complex64> = (0..mat.n)
+                        .map(|i| num_complex::Complex64::new(x[(i, j)], 0.0))
+                        .collect();
+                    let mut y = vec![num_complex::Complex64::new(0.0, 0.0); mat.n];
+                    mat.apply_sym(&mat.k, &xs, &mut y);
+                    let nx = x.col(j).iter().map(|v| v.abs()).fold(0.0, f64::max);
+                    let err = (0..mat.n)
+                        .map(|i| (y[i].re - sigma * mat.mass[i] * x[(i, j)] - rhs[(i, j)]).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        err < 1e-11 * (1.0 + nx),
+                        "sigma {sigma} leaf {leaf} growth {growth}: residual {err:e}, |x| {nx:e}"
+                    );
                 }
             }
         }
