@@ -358,38 +358,55 @@ fn follow_one(
     }
     {
         // overlap of each slot's reference with each current cluster (sum over members)
-        let mut cands = [(0.0, 0, 0); N * N];
-        let mut len = 0;
+        let mut o = [[0.0; N]; N];
         for s in 0..N {
-            for c in 0..N {
-                if cl[c] != c {
-                    continue;
-                }
-                let o: f64 = (0..N).filter(|&b| cl[b] == c).map(|b| ov[s][b]).sum();
-                cands[len] = (o, s, c);
-                len += 1;
+            for b in 0..N {
+                o[s][cl[b]] += ov[s][b];
             }
         }
         let mut cap = [0usize; N];
         for &c in cl {
             cap[c] += 1;
         }
-        let mut slot_cluster = [usize::MAX; N];
-        greedy(&cands, len, N, |s, c| {
-            if slot_cluster[s] != usize::MAX || cap[c] == 0 {
-                return false;
+        let slot_cluster = match top_choices(&o, cl, &cap) {
+            Some(sc) => sc,
+            None => {
+                let mut cands = [(0.0, 0, 0); N * N];
+                let mut len = 0;
+                for s in 0..N {
+                    for c in 0..N {
+                        if cl[c] == c {
+                            cands[len] = (o[s][c], s, c);
+                            len += 1;
+                        }
+                    }
+                }
+                let mut slot_cluster = [usize::MAX; N];
+                greedy(&cands, len, N, |s, c| {
+                    if slot_cluster[s] != usize::MAX || cap[c] == 0 {
+                        return false;
+                    }
+                    slot_cluster[s] = c;
+                    cap[c] -= 1;
+                    true
+                });
+                slot_cluster
             }
-            slot_cluster[s] = c;
-            cap[c] -= 1;
-            true
-        });
+        };
         // within each current cluster, members to slots by individual overlap
         let mut member_slot = [usize::MAX; N];
+        let mut n_slots_of = [0usize; N];
+        for &c in &slot_cluster {
+            if c < N {
+                n_slots_of[c] += 1;
+            }
+        }
+        let mut sub = [(0.0, 0, 0); N * N];
         for c in 0..N {
             if cl[c] != c {
                 continue;
             }
-            let n_slots = (0..N).filter(|&s| slot_cluster[s] == c).count();
+            let n_slots = n_slots_of[c];
             if n_slots == 1 && cl.iter().filter(|&&x| x == c).count() == 1 {
                 // a single mode and a single slot: nothing to match
                 if let Some(s) = (0..N).find(|&s| slot_cluster[s] == c) {
@@ -397,7 +414,6 @@ fn follow_one(
                 }
                 continue;
             }
-            let mut sub = [(0.0, 0, 0); N * N];
             let mut len = 0;
             for s in (0..N).filter(|&s| slot_cluster[s] == c) {
                 for b in (0..N).filter(|&b| cl[b] == c) {
@@ -419,7 +435,8 @@ fn follow_one(
             return false; // cannot happen with six modes; keep the point's own labels
         }
         // provisional groups that have split here: the point's own labels decide
-        for g in 0..N {
+        let any_provisional = provisional.iter().any(Option::is_some);
+        for g in (0..N).filter(|_| any_provisional) {
             if !provisional.contains(&Some(g)) {
                 continue;
             }
@@ -472,6 +489,35 @@ fn follow_one(
         sort_by_branch(cur);
     }
     true
+}
+
+/// Each slot's strictly best cluster, when every cluster is chosen by exactly as many slots as
+/// it has members: the greedy capacity-constrained matching in descending order then gives
+/// exactly this (no slot's better choice is ever full). None otherwise.
+fn top_choices(o: &[[f64; 6]; 6], cl: &[usize; 6], cap: &[usize; 6]) -> Option<[usize; 6]> {
+    let mut demand = [0usize; 6];
+    let mut choice = [0usize; 6];
+    for s in 0..6 {
+        let mut best: Option<usize> = None;
+        let mut strict = true;
+        for c in (0..6).filter(|&c| cl[c] == c) {
+            match best {
+                Some(b) if o[s][c] == o[s][b] => strict = false,
+                Some(b) if o[s][c] < o[s][b] => {}
+                _ => {
+                    best = Some(c);
+                    strict = true;
+                }
+            }
+        }
+        let b = best?;
+        if !strict {
+            return None;
+        }
+        choice[s] = b;
+        demand[b] += 1;
+    }
+    (demand == *cap).then_some(choice)
 }
 
 /// Output order: LA, TA, LO, TO, then by Re w.
@@ -574,5 +620,64 @@ mod tests {
         }
         ov[0][1] = 1.0;
         assert!(mutual_best(&ov).is_none());
+    }
+
+    #[test]
+    fn top_choices_agree_with_the_capacity_greedy_or_decline() {
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let structures: [[usize; 6]; 4] = [
+            [0, 1, 1, 3, 4, 4],
+            [0, 0, 0, 3, 4, 5],
+            [0, 1, 2, 3, 4, 5],
+            [0, 1, 1, 3, 3, 5],
+        ];
+        let (mut accepted, mut declined) = (0, 0);
+        for case in 0..4000 {
+            let cl = structures[case % 4];
+            let mut cap = [0usize; 6];
+            for &c in &cl {
+                cap[c] += 1;
+            }
+            let bias = if case % 3 == 0 { 0.0 } else { 2.0 };
+            let mut o = [[0.0; 6]; 6];
+            for s in 0..6 {
+                for c in 0..6 {
+                    if cl[c] == c {
+                        o[s][c] = rnd() + if cl[s] == c { bias } else { 0.0 };
+                    }
+                }
+            }
+            // reference: stable sort, then scan with capacities
+            let mut cands = Vec::new();
+            for s in 0..6 {
+                for c in 0..6 {
+                    if cl[c] == c {
+                        cands.push((o[s][c], s, c));
+                    }
+                }
+            }
+            cands.sort_by(|x, y| y.0.total_cmp(&x.0));
+            let (mut left, mut want) = (cap, [usize::MAX; 6]);
+            for (_, s, c) in cands {
+                if want[s] == usize::MAX && left[c] > 0 {
+                    want[s] = c;
+                    left[c] -= 1;
+                }
+            }
+            match top_choices(&o, &cl, &cap) {
+                Some(got) => {
+                    accepted += 1;
+                    assert_eq!(got, want, "case {case}");
+                }
+                None => declined += 1,
+            }
+        }
+        assert!(accepted > 1000 && declined > 500, "{accepted} / {declined}");
     }
 }
