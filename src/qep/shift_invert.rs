@@ -560,3 +560,111 @@ pub fn block_krylov_schur(
         prof[3] += tp.elapsed().as_secs_f64();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn orth_error(q: &Mat<c64>) -> f64 {
+        let g = gram(q.as_ref(), q.as_ref());
+        let mut e = 0.0f64;
+        for j in 0..g.ncols() {
+            for i in 0..g.nrows() {
+                let d = if i == j { 1.0 } else { 0.0 };
+                e = e.max((g[(i, j)] - c64::new(d, 0.0)).norm());
+            }
+        }
+        e
+    }
+
+    #[test]
+    fn cholesky_qr_of_a_tall_block_is_orthonormal_and_reproduces_it() {
+        let mut rng = Rng(7);
+        let dim = 3 * CHUNK + 17;
+        let w = random_block(dim, 12, &mut rng, false);
+        let scale: Vec<f64> = (0..12).map(|j| col_norm(w.as_ref(), j)).collect();
+        let (q, r) = chol_qr2(&w, &scale).expect("well conditioned");
+        assert!(orth_error(&q) <= 1e-13);
+        let back = mul(q.as_ref(), r.as_ref());
+        let err = (0..12)
+            .map(|j| col_norm((&back - &w).as_ref(), j) / scale[j])
+            .fold(0.0, f64::max);
+        assert!(err <= 1e-13, "Q R - W: {err:e}");
+        for i in 0..12 {
+            for j in 0..i {
+                assert_eq!(r[(i, j)], c64::new(0.0, 0.0));
+            }
+        }
+    }
+
+    #[test]
+    fn dependent_tall_block_falls_back_and_is_replaced() {
+        let mut rng = Rng(11);
+        let dim = 2 * CHUNK;
+        let mut w = random_block(dim, 6, &mut rng, false);
+        // column 4 = column 1 (dependent): Cholesky QR must decline
+        for i in 0..dim {
+            w[(i, 4)] = w[(i, 1)];
+        }
+        let scale: Vec<f64> = (0..6).map(|j| col_norm(w.as_ref(), j)).collect();
+        assert!(chol_qr2(&w, &scale).is_none());
+        let v = Mat::<c64>::zeros(dim, 0);
+        let (q, r) = orthonormalize(v.as_ref(), w, &scale, &mut rng, false);
+        assert!(orth_error(&q) <= 1e-12);
+        assert!(r[(4, 4)].norm() == 0.0);
+    }
+
+    #[test]
+    fn tall_diagonal_operator_with_clusters_is_solved_completely() {
+        // dim above CHUNK so the Cholesky QR path runs; eigenvalues 1/(1 + i/10) with a
+        // 5-fold cluster at the top and a 3-fold one next
+        let dim = CHUNK + 500;
+        let d: Vec<f64> = (0..dim)
+            .map(|i| {
+                let k = if i < 5 {
+                    0
+                } else if i < 8 {
+                    1
+                } else {
+                    i - 6
+                };
+                1.0 / (1.0 + k as f64 / 10.0)
+            })
+            .collect();
+        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
+        };
+        let opts = KrylovOptions {
+            block: 6,
+            max_dim: 60,
+            tol: 1e-10,
+            ..Default::default()
+        };
+        let out = block_krylov_schur(dim, op, |_| 9, |_| false, &opts, |_| {}).unwrap();
+        assert_eq!(out.values.len(), 9);
+        for (j, want) in [
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0 / 1.1,
+            1.0 / 1.1,
+            1.0 / 1.1,
+            1.0 / 1.2,
+        ]
+        .iter()
+        .enumerate()
+        {
+            assert!((out.values[j] - c64::new(*want, 0.0)).norm() <= 1e-9, "{j}");
+        }
+        // the 5-fold cluster: vectors in span(e_0..e_4) and independent (the whole eigenspace)
+        let top = out.vectors.as_ref().subcols(0, 5).to_owned();
+        for j in 0..5 {
+            let off: f64 = (5..dim).map(|i| top[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+            assert!(off <= 1e-9, "vector {j} leaves the eigenspace by {off:e}");
+        }
+        assert!(small_cholesky(&gram(top.as_ref(), top.as_ref()), 1e-3).is_some());
+        assert!(out.residuals.iter().all(|&r| r <= 1e-10));
+    }
+}
