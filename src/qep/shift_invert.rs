@@ -191,6 +191,80 @@ fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
     coef
 }
 
+/// Upper Cholesky factor R (G = R^H R) of a small Hermitian matrix and R^-1; None unless G is
+/// numerically positive definite with min R_jj / max R_jj above `rcond`.
+fn small_cholesky(g: &Mat<c64>, rcond: f64) -> Option<(Mat<c64>, Mat<c64>)> {
+    let n = g.nrows();
+    let mut r = Mat::<c64>::zeros(n, n);
+    for j in 0..n {
+        for i in 0..=j {
+            let mut sum = g[(i, j)];
+            for p in 0..i {
+                sum -= r[(p, i)].conj() * r[(p, j)];
+            }
+            if i == j {
+                if !(sum.re > 0.0) || !sum.re.is_finite() {
+                    return None;
+                }
+                r[(j, j)] = c64::new(sum.re.sqrt(), 0.0);
+            } else {
+                r[(i, j)] = sum / r[(i, i)].re;
+            }
+        }
+    }
+    let d: Vec<f64> = (0..n).map(|j| r[(j, j)].re).collect();
+    let dmax = d.iter().copied().fold(0.0, f64::max);
+    if d.iter().any(|&x| x <= rcond * dmax) {
+        return None;
+    }
+    // R^-1 by back substitution, column by column
+    let mut inv = Mat::<c64>::zeros(n, n);
+    for j in 0..n {
+        inv[(j, j)] = c64::new(1.0 / d[j], 0.0);
+        for i in (0..j).rev() {
+            let mut sum = c64::new(0.0, 0.0);
+            for p in i + 1..=j {
+                sum += r[(i, p)] * inv[(p, j)];
+            }
+            inv[(i, j)] = -sum / d[i];
+        }
+    }
+    Some((r, inv))
+}
+
+/// Cholesky QR twice (CholQR2): two Gram products and two block products with the chunked
+/// parallel kernels, in place of faer's Householder QR of the tall block (FCC 8^3 periodic:
+/// 0.82 s of 1.45 s orthogonalisation went to the QR, 0.27 s with this). None when the block is too ill
+/// conditioned (or dependent) for it; the caller then uses Householder QR. Used for blocks of
+/// at least `CHUNK` rows, where the chunked products run in parallel (below that they are one
+/// sequential chunk and Householder QR is as cheap).
+fn chol_qr2(w: &Mat<c64>, scale: &[f64]) -> Option<(Mat<c64>, Mat<c64>)> {
+    let g = gram(w.as_ref(), w.as_ref());
+    let (r1, i1) = small_cholesky(&g, 1e-5)?;
+    if (0..w.ncols()).any(|j| r1[(j, j)].re <= 1e-10 * scale[j].max(f64::MIN_POSITIVE)) {
+        return None;
+    }
+    let q1 = mul(w.as_ref(), i1.as_ref());
+    let g = gram(q1.as_ref(), q1.as_ref());
+    // the first pass must be orthonormal to about 1e-2 for the second to reach eps
+    let nb = g.nrows();
+    for j in 0..nb {
+        for i in 0..nb {
+            let e = if i == j {
+                g[(i, j)] - c64::new(1.0, 0.0)
+            } else {
+                g[(i, j)]
+            };
+            if !(e.norm() <= 1e-2) {
+                return None;
+            }
+        }
+    }
+    let (r2, i2) = small_cholesky(&g, 0.5)?;
+    let q = mul(q1.as_ref(), i2.as_ref());
+    Some((q, &r2 * &r1))
+}
+
 /// Orthonormalises the block `w` (already orthogonal to `v`): w = Q R. Columns that are
 /// numerically dependent (|R_jj| <= 1e-10 of the column's size before projection, `scale`)
 /// are replaced by random directions orthogonal to everything, with zero coefficients.
@@ -202,6 +276,11 @@ fn orthonormalize(
     real: bool,
 ) -> (Mat<c64>, Mat<c64>) {
     let bb = w.ncols();
+    if w.nrows() >= CHUNK {
+        if let Some(qr) = chol_qr2(&w, scale) {
+            return qr;
+        }
+    }
     let qr = w.qr();
     let r = qr.thin_R().to_owned();
     let dependent = (0..bb).any(|j| r[(j, j)].norm() <= 1e-10 * scale[j].max(f64::MIN_POSITIVE));
@@ -479,5 +558,113 @@ pub fn block_krylov_schur(
         k = keep;
         nv = keep + bb;
         prof[3] += tp.elapsed().as_secs_f64();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn orth_error(q: &Mat<c64>) -> f64 {
+        let g = gram(q.as_ref(), q.as_ref());
+        let mut e = 0.0f64;
+        for j in 0..g.ncols() {
+            for i in 0..g.nrows() {
+                let d = if i == j { 1.0 } else { 0.0 };
+                e = e.max((g[(i, j)] - c64::new(d, 0.0)).norm());
+            }
+        }
+        e
+    }
+
+    #[test]
+    fn cholesky_qr_of_a_tall_block_is_orthonormal_and_reproduces_it() {
+        let mut rng = Rng(7);
+        let dim = 3 * CHUNK + 17;
+        let w = random_block(dim, 12, &mut rng, false);
+        let scale: Vec<f64> = (0..12).map(|j| col_norm(w.as_ref(), j)).collect();
+        let (q, r) = chol_qr2(&w, &scale).expect("well conditioned");
+        assert!(orth_error(&q) <= 1e-13);
+        let back = mul(q.as_ref(), r.as_ref());
+        let err = (0..12)
+            .map(|j| col_norm((&back - &w).as_ref(), j) / scale[j])
+            .fold(0.0, f64::max);
+        assert!(err <= 1e-13, "Q R - W: {err:e}");
+        for i in 0..12 {
+            for j in 0..i {
+                assert_eq!(r[(i, j)], c64::new(0.0, 0.0));
+            }
+        }
+    }
+
+    #[test]
+    fn dependent_tall_block_falls_back_and_is_replaced() {
+        let mut rng = Rng(11);
+        let dim = 2 * CHUNK;
+        let mut w = random_block(dim, 6, &mut rng, false);
+        // column 4 = column 1 (dependent): Cholesky QR must decline
+        for i in 0..dim {
+            w[(i, 4)] = w[(i, 1)];
+        }
+        let scale: Vec<f64> = (0..6).map(|j| col_norm(w.as_ref(), j)).collect();
+        assert!(chol_qr2(&w, &scale).is_none());
+        let v = Mat::<c64>::zeros(dim, 0);
+        let (q, r) = orthonormalize(v.as_ref(), w, &scale, &mut rng, false);
+        assert!(orth_error(&q) <= 1e-12);
+        assert!(r[(4, 4)].norm() == 0.0);
+    }
+
+    #[test]
+    fn tall_diagonal_operator_with_clusters_is_solved_completely() {
+        // dim above CHUNK so the Cholesky QR path runs; eigenvalues 1/(1 + i/10) with a
+        // 5-fold cluster at the top and a 3-fold one next
+        let dim = CHUNK + 500;
+        let d: Vec<f64> = (0..dim)
+            .map(|i| {
+                let k = if i < 5 {
+                    0
+                } else if i < 8 {
+                    1
+                } else {
+                    i - 6
+                };
+                1.0 / (1.0 + k as f64 / 10.0)
+            })
+            .collect();
+        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
+        };
+        let opts = KrylovOptions {
+            block: 6,
+            max_dim: 60,
+            tol: 1e-10,
+            ..Default::default()
+        };
+        let out = block_krylov_schur(dim, op, |_| 9, |_| false, &opts, |_| {}).unwrap();
+        assert_eq!(out.values.len(), 9);
+        for (j, want) in [
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0 / 1.1,
+            1.0 / 1.1,
+            1.0 / 1.1,
+            1.0 / 1.2,
+        ]
+        .iter()
+        .enumerate()
+        {
+            assert!((out.values[j] - c64::new(*want, 0.0)).norm() <= 1e-9, "{j}");
+        }
+        // the 5-fold cluster: vectors in span(e_0..e_4) and independent (the whole eigenspace)
+        let top = out.vectors.as_ref().subcols(0, 5).to_owned();
+        for j in 0..5 {
+            let off: f64 = (5..dim).map(|i| top[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+            assert!(off <= 1e-9, "vector {j} leaves the eigenspace by {off:e}");
+        }
+        assert!(small_cholesky(&gram(top.as_ref(), top.as_ref()), 1e-3).is_some());
+        assert!(out.residuals.iter().all(|&r| r <= 1e-10));
     }
 }
