@@ -499,7 +499,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     let mut w_shift = C64::new(o.target, 0.0);
     if o.target == 0.0 {
         // K is singular for every block with rigid-body or mechanism modes
-        w_shift = C64::new(0.0, -1e-3 * scale);
+        w_shift = C64::new(0.0, -1e-2 * scale);
         let m = format!(
             "target 0: K is singular (rigid-body modes); shifted to what = {:+e}j (below the \
              real axis, where Q is never singular)",
