@@ -331,7 +331,6 @@ impl Prep {
 /// and reorders them, and moves the references on. Returns false (point left with its own
 /// labels, references untouched) if no complete matching exists.
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
 fn follow_one(
     cur: &mut BlochPoint,
     cl: &[usize; 6],
