@@ -574,3 +574,40 @@ fn tradeoff_cli_writes_its_report_and_names_bad_flags() {
         assert!(err.contains(flag), "{args:?}: {err}");
     }
 }
+
+/// Target 0 with general damping on a block whose rigid translations used to stall the
+/// iteration (FCC 4^3: 300 restarts, 30 of 31 wanted values, then an error): the translations
+/// are deflated and reported as exact double roots w = 0, and the rest of the set is complete
+/// against the Bloch roots.
+#[test]
+fn target_zero_general_damping_deflates_the_rigid_translations() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let (model, block, mat) = periodic(law, 4);
+    let sol = solve_modes(&mat, &options(0.0, 12, &law, true), |_| {}).unwrap();
+    assert!(
+        sol.messages
+            .iter()
+            .any(|m| m.contains("3 rigid translations")),
+        "{:?}",
+        sol.messages
+    );
+    let zeros: Vec<_> = sol.modes.iter().filter(|m| m.omega.norm() == 0.0).collect();
+    assert_eq!(zeros.len(), 6);
+    for z in &zeros {
+        assert!(z.backward_error <= 1e-15, "{}", z.backward_error);
+    }
+    assert!(sol.restarts < 150, "{} restarts", sol.restarts);
+    let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0)).unwrap();
+    assert!(v.missing.is_empty(), "{:?}", v.missing);
+    let worst_be = sol
+        .modes
+        .iter()
+        .map(|m| m.backward_error)
+        .fold(0.0, f64::max);
+    assert!(worst_be <= 1e-11, "{worst_be}");
+    assert!(
+        v.max_rel_error <= 100.0 * worst_be + 1e-12,
+        "{}",
+        v.max_rel_error
+    );
+}

@@ -570,6 +570,37 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         "factorised Q(s), n = {n}, in {factorization:.2} s"
     ));
     let t = Instant::now();
+    // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
+    // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
+    // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
+    // the linearisation with an M-orthogonal invariant complement, so the iteration runs in
+    // the complement and they are reported exactly.
+    let null = if o.target == 0.0 && o.window.is_none() {
+        rigid_translations(mat)
+    } else {
+        Vec::new()
+    };
+    let deflated_opts;
+    let o = if null.is_empty() {
+        o
+    } else {
+        let m = format!(
+            "target 0: {} rigid translations (w = 0, double roots, K U = D U = 0) deflated from \
+             the iteration and reported exactly",
+            null.len()
+        );
+        log(&m);
+        messages.push(m);
+        deflated_opts = ModeOptions {
+            nev: o.nev.saturating_sub(2 * null.len()).max(1),
+            // at target 0, w and -conj(w) tie in distance, so every cluster of the spectrum is
+            // wanted twice over: a larger block keeps the doubled clusters below the block
+            // size (FCC 4^3, nev 12: block 24 took 236 restarts, 32 took 29)
+            block: o.block.or(Some((2 * default_block(o)).min(32))),
+            ..o.clone()
+        };
+        &deflated_opts
+    };
     let b = default_block(o);
     let want0 = o.nev.max(1);
     let kopts = KrylovOptions {
@@ -608,6 +639,18 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     let xi = -rhs[(i, j)];
                     col[i] = xi;
                     col[i + n] = u[(i, j)] + sc * xi;
+                }
+                // stay in the complement of the deflated null space (rounding drift)
+                for t in &null {
+                    for h in [0, n] {
+                        let mut c = c64::new(0.0, 0.0);
+                        for i in 0..n {
+                            c += col[h + i] * (t[i] * dm[i]);
+                        }
+                        for i in 0..n {
+                            col[h + i] -= c * t[i];
+                        }
+                    }
                 }
             });
         op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
@@ -658,15 +701,30 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
     let sel = select(&ws, o);
-    let modes: Vec<FiniteMode> = sel
-        .par_iter()
-        .map(|&(i, c)| FiniteMode {
-            omega: ws[i],
-            backward_error: mat.backward_error(ws[i], &xs[i]),
-            vector: per_sphere(&xs[i]),
-            cluster: c,
-        })
-        .collect();
+    let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
+    for t in &null {
+        // the deflated double roots w = 0 form cluster 0 (nearest the target)
+        let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+        let zero = FiniteMode {
+            omega: C64::new(0.0, 0.0),
+            backward_error: mat.backward_error(C64::new(0.0, 0.0), &x),
+            vector: per_sphere(&x),
+            cluster: 0,
+        };
+        modes.push(zero.clone());
+        modes.push(zero);
+    }
+    let shift_ids = usize::from(!null.is_empty());
+    modes.extend(
+        sel.par_iter()
+            .map(|&(i, c)| FiniteMode {
+                omega: ws[i],
+                backward_error: mat.backward_error(ws[i], &xs[i]),
+                vector: per_sphere(&xs[i]),
+                cluster: c + shift_ids,
+            })
+            .collect::<Vec<_>>(),
+    );
     if out.max_dim < 2 * n {
         cluster_warning(&modes, out.block, &mut messages, log);
     }
@@ -688,6 +746,37 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         block: out.block,
         max_dim: out.max_dim,
     })
+}
+
+/// The three rigid translations (u = e_d on every sphere, no rotation), M-normalised, that
+/// K and D annihilate (checked; a translation they do not annihilate is left out).
+fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
+    let n = mat.n;
+    let (nm, nd, nk) = mat.norms();
+    let mut out = Vec::new();
+    for d in 0..3 {
+        let mass: f64 = (0..n).filter(|i| i % 6 == d).map(|i| mat.mass[i]).sum();
+        if mass <= 0.0 {
+            continue;
+        }
+        let t: Vec<f64> = (0..n)
+            .map(|i| if i % 6 == d { 1.0 / mass.sqrt() } else { 0.0 })
+            .collect();
+        let (mut kt, mut dt) = (vec![0.0; n], vec![0.0; n]);
+        for j in 0..n {
+            for idx in mat.col_ptr[j]..mat.col_ptr[j + 1] {
+                kt[mat.row_idx[idx]] += mat.k[idx] * t[j];
+                dt[mat.row_idx[idx]] += mat.d[idx] * t[j];
+            }
+        }
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let tn = norm(&t);
+        let _ = nm;
+        if norm(&kt) <= 1e-13 * nk * tn && norm(&dt) <= 1e-13 * nd.max(f64::MIN_POSITIVE) * tn {
+            out.push(t);
+        }
+    }
+    out
 }
 
 fn cluster_warning(
