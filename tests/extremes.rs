@@ -20,7 +20,9 @@ use grainwave::analysis::validate::{validate_periodic, Searched};
 use grainwave::bloch::matrices::hermitian_matrices;
 use grainwave::bloch::solve::hermitian_backward_error;
 use grainwave::bloch::{BlochSolver, PathChoice};
-use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions, ModePath};
+use grainwave::finite::{
+    solve_modes, Block, Boundary, Matrices, ModeOptions, ModePath, ModeSolution,
+};
 use grainwave::model::{ContactLaw, Lattice, LatticeKind, Model, Scales};
 use grainwave::qep::omega_from_lambda;
 use num_complex::Complex64 as C64;
@@ -338,21 +340,8 @@ fn target_zero_finds_the_rigid_body_modes_with_a_message() {
         let zeros = sol.modes.iter().filter(|m| m.omega.norm() < 1e-6).count();
         assert_eq!(zeros, 6, "{:?}", sol.path);
         // the whole set, the defective zero cluster included (its double roots share vectors,
-        // which the cluster rotation repeats), validates against the Bloch roots: nothing
-        // missing, and every error within what the modes' own backward errors allow
-        let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0)).unwrap();
-        assert!(v.missing.is_empty(), "{:?}", v.missing);
-        let worst_be = sol
-            .modes
-            .iter()
-            .map(|m| m.backward_error)
-            .fold(0.0, f64::max);
-        assert!(
-            v.max_rel_error <= 100.0 * worst_be + 1e-12,
-            "{} vs backward error {}",
-            v.max_rel_error,
-            worst_be
-        );
+        // which the cluster rotation repeats), validates against the Bloch roots
+        let worst_be = validates_at_target_zero(&model, &block, &mat, &sol);
         let roots = bloch_roots_of_block(&model, &block);
         let mut nonzero = 0;
         for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-6) {
@@ -597,17 +586,30 @@ fn target_zero_general_damping_deflates_the_rigid_translations() {
         assert!(z.backward_error <= 1e-15, "{}", z.backward_error);
     }
     assert!(sol.restarts < 150, "{} restarts", sol.restarts);
-    let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(0.0)).unwrap();
+    let worst_be = validates_at_target_zero(&model, &block, &mat, &sol);
+    assert!(worst_be <= 1e-11, "{worst_be}");
+}
+
+/// The set found at target 0 validates against the Bloch roots: nothing missing, and every
+/// error within what the modes' own backward errors allow. Returns the worst backward error.
+fn validates_at_target_zero(
+    model: &Model,
+    block: &Block,
+    mat: &Matrices,
+    sol: &ModeSolution,
+) -> f64 {
+    let v = validate_periodic(model, block, mat, sol, Searched::Target(0.0)).unwrap();
     assert!(v.missing.is_empty(), "{:?}", v.missing);
     let worst_be = sol
         .modes
         .iter()
         .map(|m| m.backward_error)
         .fold(0.0, f64::max);
-    assert!(worst_be <= 1e-11, "{worst_be}");
     assert!(
         v.max_rel_error <= 100.0 * worst_be + 1e-12,
-        "{}",
-        v.max_rel_error
+        "{} vs backward error {}",
+        v.max_rel_error,
+        worst_be
     );
+    worst_be
 }

@@ -556,6 +556,16 @@ fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
 mod tests {
     use super::*;
 
+    /// A fixed pseudo-random sequence in [0, 1) (64-bit LCG): reproducible test tables.
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     /// Greedy matching in descending order on a 6x6 score table (the reference).
     fn greedy_reference(ov: &[[f64; 6]; 6]) -> [usize; 6] {
         let mut c: Vec<(f64, usize, usize)> = Vec::new();
@@ -579,13 +589,7 @@ mod tests {
     fn mutual_best_agrees_with_greedy_or_declines() {
         // a fixed pseudo-random family of tables: near-permutation ones (accepted) and mixed
         // ones (declined or equal to the greedy answer)
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(12345);
         let (mut accepted, mut declined) = (0, 0);
         for case in 0..2000 {
             let perm = [
@@ -623,13 +627,7 @@ mod tests {
 
     #[test]
     fn top_choices_agree_with_the_capacity_greedy_or_decline() {
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(99);
         let structures: [[usize; 6]; 4] = [
             [0, 1, 1, 3, 4, 4],
             [0, 0, 0, 3, 4, 5],

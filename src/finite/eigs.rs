@@ -752,7 +752,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
 /// K and D annihilate (checked; a translation they do not annihilate is left out).
 fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
     let n = mat.n;
-    let (nm, nd, nk) = mat.norms();
+    let (_, nd, nk) = mat.norms();
+    let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
     let mut out = Vec::new();
     for d in 0..3 {
         let mass: f64 = (0..n).filter(|i| i % 6 == d).map(|i| mat.mass[i]).sum();
@@ -762,17 +763,12 @@ fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
         let t: Vec<f64> = (0..n)
             .map(|i| if i % 6 == d { 1.0 / mass.sqrt() } else { 0.0 })
             .collect();
-        let (mut kt, mut dt) = (vec![0.0; n], vec![0.0; n]);
-        for j in 0..n {
-            for idx in mat.col_ptr[j]..mat.col_ptr[j + 1] {
-                kt[mat.row_idx[idx]] += mat.k[idx] * t[j];
-                dt[mat.row_idx[idx]] += mat.d[idx] * t[j];
-            }
-        }
-        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let tn = norm(&t);
-        let _ = nm;
-        if norm(&kt) <= 1e-13 * nk * tn && norm(&dt) <= 1e-13 * nd.max(f64::MIN_POSITIVE) * tn {
+        let tc: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+        let (mut kt, mut dt) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
+        mat.apply_sym(&mat.k, &tc, &mut kt);
+        mat.apply_sym(&mat.d, &tc, &mut dt);
+        let tn = norm(&tc);
+        if norm(&kt) <= 1e-13 * nk * tn && norm(&dt) <= 1e-13 * nd * tn {
             out.push(t);
         }
     }
