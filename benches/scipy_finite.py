@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
 """The scipy anchor for examples/bench_finite.rs: the same FCC blocks, M, D, K assembled
-here in numpy, one SuperLU factorisation of Q(s) = s^2 M + s D + K at s = j what0 (MMD on A^T + A, symmetric
-mode, pivot threshold 0.01: scipy offers no nested dissection), and ARPACK
+here in numpy, one SuperLU factorisation of Q(s) = s^2 M + s D + K at s = j what0 (by default MMD on
+A^T + A; symmetric mode, pivot threshold 0.01), and ARPACK
 `eigs` (shift-invert, which='LM') on the 2n linearisation, nev = 20 near what0 = 1, tol 1e-10,
 zeta = 0.05, rK = 1, rD = 0.5, Q = 0.4.
 
-    python3 benches/scipy_finite.py periodic 8 [--permc MMD_AT_PLUS_A|COLAMD|...]
+    python3 benches/scipy_finite.py periodic 8 [--permc ND|MMD_AT_PLUS_A|COLAMD|...]
+
+--permc ND is the anchor of the issue: a geometric nested dissection (the same rule as
+grainwave's), applied symmetrically before SuperLU, which then keeps the order (NATURAL).
 
 Prints one CSV row: boundary,N,dof,assembly_s,factor_s,iteration_s,total_s,peak_mb,
 worst_backward_error,modes,applications,permc. Run one case per process (peak memory is the
@@ -42,7 +45,44 @@ def fcc_block(n, periodic):
         ps.append(np.nonzero(ok)[0])
         qs.append(q)
         ns.append(np.repeat(nv[None, :], ok.sum(), axis=0))
-    return len(sites), np.concatenate(ps), np.concatenate(qs), np.concatenate(ns), a
+    return len(sites), np.concatenate(ps), np.concatenate(qs), np.concatenate(ns), sites
+
+
+def nested_dissection(sites, p, q, leaf=24):
+    """Geometric nested dissection of the sphere graph (the same rule as grainwave's
+    `Ordering::nested_dissection`): split a set at the coordinate median of its longest axis,
+    the separator is the part of the lower half touching the upper half (on a periodic axis the
+    wrap-around contacts make it two layers); halves first, separator last; 6 DOFs per sphere."""
+    ns_ = len(sites)
+    adj = sp.coo_matrix((np.ones(len(p)), (p, q)), shape=(ns_, ns_)).tocsr()
+    adj = ((adj + adj.T) > 0).tocsr()
+    order = []
+    stack = [(np.arange(ns_), False)]
+    while stack:
+        idx, emit = stack.pop()
+        if emit:
+            order.append(idx)
+            continue
+        if len(idx) <= leaf:
+            order.append(idx)
+            continue
+        c = sites[idx]
+        ax = int(np.argmax(c.max(0) - c.min(0)))
+        med = np.median(c[:, ax])
+        low = c[:, ax] < med
+        if low.all() or not low.any():
+            low = np.arange(len(idx)) < len(idx) // 2
+        a, b = idx[low], idx[~low]
+        inb = np.zeros(ns_, dtype=bool)
+        inb[b] = True
+        touch = np.asarray(adj[a][:, inb].sum(1)).ravel() > 0
+        sep, a = a[touch], a[~touch]
+        # pushed in reverse: a first, then b, then the separator
+        stack.append((sep, True))
+        stack.append((b, False))
+        stack.append((a, False))
+    sphere = np.concatenate(order)
+    return (6 * sphere[:, None] + np.arange(6)).ravel()
 
 
 def assemble(ns_, p, q, nrm, kn, kt, dn, dt, qf):
@@ -74,7 +114,7 @@ def main():
         permc = sys.argv[sys.argv.index("--permc") + 1]
     zeta, rk, rd, qf = 0.05, 1.0, 0.5, 0.4
     t0 = time.perf_counter()
-    ns_, p, q, nrm, _ = fcc_block(n, bd == "periodic")
+    ns_, p, q, nrm, sites = fcc_block(n, bd == "periodic")
     k, d, m = assemble(ns_, p, q, nrm, 1.0, rk, 2 * zeta, 2 * zeta * rd, qf)
     dof = 6 * ns_
     t1 = time.perf_counter()
@@ -83,7 +123,22 @@ def main():
     qs = (s * s * mm + s * d + k).tocsc()
     # SymmetricMode with a small pivot threshold keeps the symmetric ordering (Q(s) is complex
     # symmetric); it was ~2x faster than the defaults on these blocks
-    lu = spla.splu(qs, permc_spec=permc, diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+    if permc == "ND":
+        # our own nested dissection applied symmetrically; SuperLU then keeps the order
+        perm = nested_dissection(sites, p, q)
+        qp = qs[perm][:, perm].tocsc()
+        lu0 = spla.splu(qp, permc_spec="NATURAL", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+
+        class Permuted:
+            def solve(self, b):
+                y = lu0.solve(b[perm])
+                x = np.empty_like(y)
+                x[perm] = y
+                return x
+
+        lu = Permuted()
+    else:
+        lu = spla.splu(qs, permc_spec=permc, diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
     t2 = time.perf_counter()
     count = [0]
     dsm = (d + s * mm).tocsr()
