@@ -3,8 +3,8 @@
 //!
 //!     cargo run --release --example bench_bloch [POINTS] [REPEATS]
 //!
-//! Prints the median of REPEATS runs (default 1e5 points, 5 runs) and the machine's thread
-//! count. Compare with `python3 benches/numpy_companion.py` (batched numpy eig).
+//! Prints the machine, its thread count and the median of REPEATS runs (default 1e5 points, 5
+//! runs). Compare with `python3 benches/numpy_companion.py` (batched numpy eig).
 
 use grainwave::bloch::sweep::{logspace, straight_line};
 use grainwave::bloch::{BlochSolver, PathChoice};
@@ -20,6 +20,7 @@ fn main() -> grainwave::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
+    println!("machine: {}", grainwave::io::machine::describe());
     println!("threads: {}", rayon::current_num_threads());
     println!(
         "{:<34} {:>10} {:>14} {:>12}",

@@ -218,6 +218,7 @@ fn main() {
         .map(|(a, b)| (a.to_string(), b.to_string()))
         .collect()
     };
+    eprintln!("machine: {}", grainwave::io::machine::describe());
     println!(
         "boundary,N,dof,assembly_s,factor_s,iteration_s,of_which_operator_s,of_which_orthogonalization_s,total_s,peak_mb,worst_backward_error,modes,largest_cluster,applications,restarts,block"
     );

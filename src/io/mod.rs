@@ -2,6 +2,7 @@
 
 pub mod atomic;
 pub mod export;
+pub mod machine;
 pub mod plot;
 pub mod scene;
 pub mod vtk;
