@@ -15,6 +15,10 @@
 //! Modules: [`model`] (lattice, contact law, units), [`bloch`] (unit-cell solver), [`qep`]
 //! (dense QEP kernels), [`io`] (tables, plots).
 
+// Numeric kernels index several arrays with one loop variable, as the formulas they implement
+// do; `x = x * y` on faer's generic scalars (ComplexField has no `MulAssign` bound).
+#![allow(clippy::needless_range_loop, clippy::assign_op_pattern)]
+
 pub mod analysis;
 pub mod bloch;
 pub mod error;

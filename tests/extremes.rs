@@ -66,7 +66,7 @@ fn reference_covers_every_bloch_extreme() {
     // k = 1e-6 exactly
     assert!(cases
         .iter()
-        .any(|c| c.kname == "tiny" && c.k.iter().any(|&v| v == 1e-6)));
+        .any(|c| c.kname == "tiny" && c.k.contains(&1e-6)));
 }
 
 /// Auto path on all 218 cases: verified, rounding-level backward error, roots within the
@@ -341,7 +341,7 @@ fn target_zero_finds_the_rigid_body_modes_with_a_message() {
         assert_eq!(zeros, 6, "{:?}", sol.path);
         // the whole set, the defective zero cluster included (its double roots share vectors,
         // which the cluster rotation repeats), validates against the Bloch roots
-        let worst_be = validates_at_target_zero(&model, &block, &mat, &sol);
+        validates_at_target_zero(&model, &block, &mat, &sol);
         let roots = bloch_roots_of_block(&model, &block);
         let mut nonzero = 0;
         for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-6) {

@@ -226,7 +226,7 @@ fn pairing_passivity_and_the_proportional_circle() {
             for w in &roots {
                 assert!(w.im >= 0.0, "Im w < 0: {w}");
                 let mirror = C64::new(-w.re, w.im);
-                assert!(roots.iter().any(|v| *v == mirror), "no partner for {w}");
+                assert!(roots.contains(&mirror), "no partner for {w}");
                 if w.re.abs() > 1e-12 {
                     let r = (w - C64::new(0.0, 1.0 / (2.0 * zeta))).norm();
                     assert!(

@@ -84,7 +84,7 @@ pub struct Request {
 pub fn request(a: &Args, solver: &BlochSolver) -> Result<Request> {
     if let Some(k) = &a.k {
         let k = parse_vec3("--k", k)?;
-        let dir = a.dir.as_deref().map(|d| parse_dir(d)).transpose()?;
+        let dir = a.dir.as_deref().map(parse_dir).transpose()?;
         return Ok(Request {
             ks: vec![k],
             direction: dir,

@@ -44,7 +44,7 @@ impl ModelArgs {
 
     pub fn model(&self) -> Result<Model> {
         let law = ContactLaw::nondimensional(self.zeta, self.rk, self.rd).map_err(flagify)?;
-        Ok(Model::new(self.lattice()?, law, self.q).map_err(flagify)?)
+        Model::new(self.lattice()?, law, self.q).map_err(flagify)
     }
 }
 

@@ -47,6 +47,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // negated so that NaN is refused too
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(a.max_rel_error > 0.0) {
         bail!("--max-rel-error: must be > 0, got {}", a.max_rel_error);
     }

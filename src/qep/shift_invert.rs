@@ -203,6 +203,8 @@ fn small_cholesky(g: &Mat<c64>, rcond: f64) -> Option<(Mat<c64>, Mat<c64>)> {
                 sum -= r[(p, i)].conj() * r[(p, j)];
             }
             if i == j {
+                // negated so that NaN also declines
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
                 if !(sum.re > 0.0) || !sum.re.is_finite() {
                     return None;
                 }
@@ -255,6 +257,8 @@ fn chol_qr2(w: &Mat<c64>, scale: &[f64]) -> Option<(Mat<c64>, Mat<c64>)> {
             } else {
                 g[(i, j)]
             };
+            // negated so that NaN also declines
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(e.norm() <= 1e-2) {
                 return None;
             }
