@@ -155,6 +155,17 @@ fn periodic_block_clusters_are_complete() {
             .map(|m| m.backward_error)
             .fold(0.0, f64::max);
         assert!(worst < 1e-10, "eta {worst:e}");
+        if block == Some(4) {
+            // the clusters fill the block: the message says that the verification ran
+            assert!(
+                sol.messages
+                    .iter()
+                    .any(|m| m.contains("reached the block size 4")
+                        && m.contains("found no further members")),
+                "{:?}",
+                sol.messages
+            );
+        }
     }
 }
 

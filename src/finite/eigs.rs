@@ -726,7 +726,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             .collect::<Vec<_>>(),
     );
     if out.max_dim < 2 * n {
-        cluster_warning(&modes, out.block, &mut messages, log);
+        cluster_warning(&modes, out.block, out.verified, &mut messages, log);
     }
     Ok(ModeSolution {
         modes,
@@ -778,6 +778,7 @@ fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
 fn cluster_warning(
     modes: &[FiniteMode],
     block: usize,
+    verified: bool,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
 ) {
@@ -787,10 +788,19 @@ fn cluster_warning(
     }
     if let Some((_, &c)) = counts.iter().max_by_key(|(_, &c)| c) {
         if c >= block {
-            let m = format!(
-                "a cluster of {c} modes reached the block size {block}: it may have more \
-                 members; rerun with a larger --block"
-            );
+            let m = if verified {
+                format!(
+                    "a cluster of {c} modes reached the block size {block}; a restart from a \
+                     fresh random block orthogonal to the converged modes found no further \
+                     members (--block {} would settle it beyond doubt)",
+                    2 * block
+                )
+            } else {
+                format!(
+                    "a cluster of {c} modes reached the block size {block}: it may have more \
+                     members; rerun with a larger --block"
+                )
+            };
             log(&m);
             messages.push(m);
         }
@@ -1016,7 +1026,7 @@ fn solve_proportional(
         })
         .collect();
     if out.max_dim < n {
-        cluster_warning(&modes, out.block, &mut messages, log);
+        cluster_warning(&modes, out.block, out.verified, &mut messages, log);
     }
     Ok(ModeSolution {
         modes,

@@ -83,6 +83,9 @@ pub struct KrylovOutcome {
     pub orthogonalization: f64,
     /// Seconds spent in Rayleigh-Ritz steps and restarts.
     pub rayleigh_ritz: f64,
+    /// A verification restart (fresh random block orthogonal to the converged vectors, see
+    /// [`block_krylov_schur`]) ran, and the last one found no further wanted values.
+    pub verified: bool,
 }
 
 struct Rng(u64);
@@ -513,6 +516,7 @@ pub fn block_krylov_schur(
                 max_dim: cap,
                 orthogonalization: prof[0] + prof[1],
                 rayleigh_ritz: prof[2] + prof[3],
+                verified: verifications > 0 && take <= verified_take,
             });
         }
         if restart >= opts.max_restarts {
