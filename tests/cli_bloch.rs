@@ -84,6 +84,46 @@ fn csv_has_header_and_one_row_per_branch() {
     );
 }
 
+/// A sweep through Gamma: a negative khat runs along -dir, and w(-k) = w(k) (the lattice is
+/// centrosymmetric), so the first and the last points carry the same frequencies.
+#[test]
+fn khat_sweep_through_gamma_is_symmetric() {
+    let (code, out, err) = run(&[
+        "bloch",
+        "--lattice",
+        "fcc",
+        "--dir",
+        "1,0,0",
+        "--khat",
+        "-1:1:5",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<Vec<f64>> = out
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| [0, 5, 6].contains(i))
+                .map(|(_, v)| v.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), 5 * 6);
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    assert!((rows[0][0] + half_pi).abs() < 1e-15, "Rkx {}", rows[0][0]);
+    assert!((rows[24][0] - half_pi).abs() < 1e-15, "Rkx {}", rows[24][0]);
+    for b in 0..6 {
+        let (first, last) = (&rows[b], &rows[24 + b]);
+        for c in 1..3 {
+            assert!(
+                (first[c] - last[c]).abs() <= 1e-13 * first[c].abs().max(1e-300),
+                "branch row {b}: {first:?} vs {last:?}"
+            );
+        }
+    }
+}
+
 #[test]
 fn bad_input_names_the_flag() {
     let cases: &[(&[&str], &str)] = &[
@@ -99,6 +139,8 @@ fn bad_input_names_the_flag() {
         (&["bloch", "--k", "1,2"], "--k"),
         (&["bloch", "--k", "1,inf,2"], "--k"),
         (&["bloch", "--khat", "0:1:5", "--log"], "--log"),
+        (&["bloch", "--khat", "-1:1:5", "--log"], "--log"),
+        (&["bloch", "--path", "G-X", "--points", "-2"], "--points"),
         (&["bloch", "--path", "G-Q", "--lattice", "fcc"], "--path"),
         (
             &[

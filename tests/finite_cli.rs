@@ -123,6 +123,13 @@ fn bad_input_names_the_flag() {
             "--window",
         ),
         (&["--cells", "1", "--target", "1", "--tol", "0"], "--tol"),
+        // negative numbers reach the flag's own check instead of clap's "unexpected argument"
+        (&["--cells", "1", "--target", "1", "--tol", "-1"], "--tol"),
+        (&["--cells", "1", "--target", "1", "--nev", "-3"], "--nev"),
+        (
+            &["--cells", "1", "--target", "1", "--block", "-1"],
+            "--block",
+        ),
         (
             &["--cells", "1", "--target", "1", "--boundary", "open"],
             "--boundary",

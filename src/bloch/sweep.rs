@@ -87,7 +87,8 @@ impl BlochSolver {
 }
 
 /// Splits a list of wave vectors into straight segments (a path through symmetry points turns
-/// at each point) and follows branches inside each one, starting from its end nearer Gamma, where
+/// at each point; a straight line through Gamma is split there) and follows branches inside
+/// each one, starting from its end nearer Gamma, where
 /// the energy classification is cleanest. Labels are not carried around corners: a sheet that
 /// starts LO at Gamma may reach the next Gamma as an acoustic branch, and labelling it LO there
 /// would be wrong. Corner points take the labels of the segment that ends there.
@@ -114,6 +115,25 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
             breaks.push(i);
         }
     }
+    // a straight line through Gamma is two segments, each followed outward from its point
+    // nearest Gamma: followed across Gamma in one pass, the TA and TO labels of an FCC [100]
+    // sweep from -X to X came out swapped on the far side
+    let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
+    for i in 1..n - 1 {
+        let (a, b, c) = (points[i - 1].k, points[i].k, points[i + 1].k);
+        let (na, nb, nc) = (norm(a), norm(b), norm(c));
+        let cross = [
+            a[1] * c[2] - a[2] * c[1],
+            a[2] * c[0] - a[0] * c[2],
+            a[0] * c[1] - a[1] * c[0],
+        ];
+        let through_gamma = (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) < 0.0
+            && norm(cross) <= 1e-9 * na * nc;
+        if nb < na && nb <= nc && through_gamma && !breaks.contains(&i) {
+            breaks.push(i);
+        }
+    }
+    breaks.sort_unstable();
     breaks.push(n - 1);
     if breaks.len() == 2 {
         orient_and_follow(points, q);

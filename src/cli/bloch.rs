@@ -23,7 +23,12 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub dir: Option<String>,
     /// khat = 2Rk/pi (eq. 4-12): one value A, or a sweep START:STOP:COUNT.
-    #[arg(long, value_name = "A|START:STOP:COUNT", conflicts_with = "path")]
+    #[arg(
+        long,
+        value_name = "A|START:STOP:COUNT",
+        conflicts_with = "path",
+        allow_hyphen_values = true
+    )]
     pub khat: Option<String>,
     /// Logarithmic spacing for a --khat sweep (START > 0).
     #[arg(long, requires = "khat")]
@@ -32,7 +37,12 @@ pub struct Args {
     #[arg(long, value_name = "P1-P2-...")]
     pub path: Option<String>,
     /// Points per path segment.
-    #[arg(long, default_value_t = 50, requires = "path")]
+    #[arg(
+        long,
+        default_value_t = 50,
+        requires = "path",
+        allow_negative_numbers = true
+    )]
     pub points: usize,
     /// List all 12 roots of the QEP instead of the six branches.
     #[arg(long)]

@@ -23,23 +23,23 @@ pub struct BlockSearch {
     #[arg(long, value_name = "W0", allow_negative_numbers = true)]
     pub target: Option<f64>,
     /// Number of modes nearest the target (extended to whole degenerate clusters).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, allow_negative_numbers = true)]
     pub nev: usize,
     /// Instead of --nev: every mode with Re what in [A, B].
     #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
     pub window: Option<String>,
     /// Relative residual tolerance of the iteration.
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tol: f64,
     /// Krylov block size (default: 24 with a periodic axis, 8 for free blocks). Clusters
     /// as large as the block trigger a verification pass that completes them.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub block: Option<usize>,
     /// Krylov subspace size (default: max(2 nev + 4 block, 6 block, 120), at least 200 for a block of up to 12).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_dim: Option<usize>,
     /// Restarts before giving up.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, allow_negative_numbers = true)]
     pub max_restarts: usize,
     /// Use the dense linearisation (all roots; blocks up to ~2000 DOF).
     #[arg(long)]

@@ -20,7 +20,7 @@ pub struct Args {
     #[command(flatten)]
     pub search: crate::cli::modes::BlockSearch,
     /// Largest acceptable |w_finite - w_Bloch| / |w_Bloch| (periodic blocks).
-    #[arg(long, default_value_t = 1e-9)]
+    #[arg(long, default_value_t = 1e-9, allow_negative_numbers = true)]
     pub max_rel_error: f64,
     /// Draw the modes (markers, opacity = weight) beside the Bloch curves along --dir, as SVG.
     #[arg(long, value_name = "FILE.svg")]
