@@ -127,8 +127,8 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
             a[2] * c[0] - a[0] * c[2],
             a[0] * c[1] - a[1] * c[0],
         ];
-        let through_gamma = (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) < 0.0
-            && norm(cross) <= 1e-9 * na * nc;
+        let through_gamma =
+            (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) < 0.0 && norm(cross) <= 1e-9 * na * nc;
         if nb < na && nb <= nc && through_gamma && !breaks.contains(&i) {
             breaks.push(i);
         }
