@@ -132,6 +132,55 @@ fn dense_path_flags_its_own_failures() {
     eprintln!("dense path: {flagged} cases off by > 1e-6, all flagged unverified");
 }
 
+/// Strong non-proportional damping, where branches are overdamped over part of the zone and
+/// the [001] and [111] axes keep exact TA and TO pairs. Before the dense fallback split
+/// rounding-split real double roots, kept refined roots at their own companion root and
+/// rebuilt inexact cluster members from the null space of Q, 73 of these 6,000 points failed
+/// here (FCC zeta 1-2 [001], BCC zeta 1-20 [001], SC zeta 1-2 [111]). Every point must pass its
+/// completeness checks, every root be backward stable, and the 12 roots must satisfy the
+/// trace identity of the QEP (an independent check).
+#[test]
+fn overdamped_sweeps_pass_their_completeness_checks() {
+    let mut bad = Vec::new();
+    for lat in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        for zeta in [0.5, 1.0, 2.0, 5.0, 20.0] {
+            let model = Model::new(
+                lat.clone(),
+                ContactLaw::nondimensional(zeta, 1.0, 0.5).unwrap(),
+                0.4,
+            )
+            .unwrap();
+            let solver = BlochSolver::new(model.clone()).unwrap();
+            for dir in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]] {
+                let khats = grainwave::bloch::sweep::logspace(0.01, 1.0, 200);
+                let ks = grainwave::bloch::sweep::straight_line(dir, &khats);
+                let sweep = solver.sweep(&ks, Some(dir)).unwrap();
+                for sp in &sweep.points {
+                    let p = &sp.point;
+                    let roots = p.all_roots();
+                    let worst = roots.iter().map(|r| r.backward_error).fold(0.0, f64::max);
+                    // sum of the 12 roots lambda = j w is -trace(M^-1 D) (real form: D real)
+                    let (_, dbar) = hermitian_matrices(&model, p.k);
+                    let m = [1.0, 1.0, 1.0, model.q, model.q, model.q];
+                    let trace: f64 = (0..6).map(|i| dbar[i][i].re / m[i]).sum();
+                    let sum: C64 = roots.iter().map(|r| C64::new(0.0, 1.0) * r.omega).sum();
+                    let scale: f64 = roots.iter().map(|r| r.omega.norm()).sum();
+                    if !p.verified || worst > 1e-13 || (sum + trace).norm() > 1e-11 * scale {
+                        bad.push(format!(
+                            "{:?} zeta {zeta} k {:?}: verified {}, eta {worst:e}, trace {:e}",
+                            lat.kind(),
+                            p.k,
+                            p.verified,
+                            (sum + trace).norm()
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{} points:\n{}", bad.len(), bad.join("\n"));
+}
+
 // ---------------------------------------------------------------- physical unit scales
 
 /// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.

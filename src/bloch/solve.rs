@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::qep::cabs;
 use crate::qep::small::{
-    functional_roots, jacobi6, normalize, polish, polish_against, residual, CVec6,
+    functional_roots, jacobi6, normalize, polish, polish_against, qmat, residual, CVec6,
 };
 use crate::qep::{linearize::companion_eig, omega_from_lambda};
 use num_complex::Complex64 as C64;
@@ -340,13 +340,16 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
         if members.len() < 2 || cabs(li) == 0.0 {
             continue;
         }
-        // only collapsed clusters (dependent vectors) need the block step
+        // only collapsed clusters (dependent vectors) need the block step, or clusters with a
+        // member that is no eigenvector (the dense path's second copy of a double root: the
+        // companion's eigenvectors of a repeated eigenvalue can be far off)
         let collapsed = members.iter().enumerate().any(|(a, &ja)| {
             members[a + 1..]
                 .iter()
                 .any(|&jb| overlap(q, &modes[ja].slow.1, &modes[jb].slow.1) > 0.5)
         });
-        if !collapsed {
+        let inexact = members.iter().any(|&j| modes[j].slow_residual(q) > 1e-13);
+        if !collapsed && !inexact {
             continue;
         }
         let mut lbar = C64::new(0.0, 0.0);
@@ -377,7 +380,12 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
             new.push((p.lambda, p.x, p.residual));
         }
         if new.len() != members.len() {
-            continue;
+            // the starts did not lead there (a start that is no eigenvector): the cluster's
+            // eigenspace is the null space of Q(lbar), from its singular vectors
+            match null_space_modes(q, lbar, members.len()) {
+                Some(v) => new = v,
+                None => continue,
+            }
         }
         for (&j, (l, x, res)) in members.iter().zip(new) {
             let m = &mut modes[j];
@@ -396,10 +404,46 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
     }
 }
 
+/// `m` eigenpairs at a root `l` of multiplicity m: the right singular vectors of Q(l) of its
+/// m smallest singular values, each polished (kept M-orthogonal to the ones before, which stays
+/// inside one eigenspace). None unless every pair is exact and stayed at `l`.
+fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f64)>> {
+    let qm = qmat(q, l);
+    let a = faer::Mat::<faer::c64>::from_fn(6, 6, |i, j| faer::c64::new(qm[i][j].re, qm[i][j].im));
+    let svd = a.svd().ok()?;
+    let v = svd.V();
+    let mut found: Vec<CVec6> = Vec::with_capacity(m);
+    let mut out = Vec::with_capacity(m);
+    for c in (6 - m.min(6)..6).rev() {
+        let x: CVec6 = std::array::from_fn(|i| C64::new(v[(i, c)].re, v[(i, c)].im));
+        let p = polish_against(q, l, &x, &found, 6);
+        if p.residual > 1e-13 || cabs(p.lambda - l) > STAYED * cabs(l) {
+            return None;
+        }
+        found.push(p.x);
+        out.push((p.lambda, p.x, p.residual));
+    }
+    Some(out)
+}
+
+/// How far (relative) a cluster's refined root may move from the cluster's mean.
+const STAYED: f64 = 1e-6;
+
 fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     let d: Vec<Vec<f64>> = q.damping.iter().map(|r| r.to_vec()).collect();
     let k: Vec<Vec<f64>> = q.stiffness.iter().map(|r| r.to_vec()).collect();
     let pairs = companion_eig(&q.m, &d, &k)?;
+    // a clearly complex root that refines onto the real axis must still be nearer to its
+    // companion root than to any other: the second copy of a double complex root can converge
+    // to another branch's real root (BCC [001], zeta 1: a TA pair onto a TO root 0.48 away).
+    // Other moves are kept: at tiny k the companion's small roots are off by up to 1e-3
+    // relative, and refinement must move them.
+    let all: Vec<C64> = pairs.iter().map(|(l, _)| *l).collect();
+    let stayed = |p: C64, l: C64| {
+        let dist = cabs(p - l);
+        !(l.im.abs() > 1e-3 * cabs(l) && p.im == 0.0)
+            || all.iter().all(|&r| r == l || cabs(p - r) > dist)
+    };
     // representatives: Im lambda > 0 (the conjugates follow exactly), and real roots
     let mut modes = Vec::new();
     let mut reals: Vec<(C64, CVec6)> = Vec::new();
@@ -409,10 +453,36 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
         if l.im < 0.0 {
             continue;
         }
+        if refine && l.im > 0.0 && l.im <= 1e-6 * cabs(l) {
+            // a real double root (e.g. the TO pair of an overdamped [001] mode) that rounding
+            // split into a complex pair: two real roots with the vectors x and conj(x); taken
+            // for one underdamped pair, its second root would be sought as the other root of
+            // one vector's functional and land on another branch's root
+            let lr = C64::new(l.re, 0.0);
+            let p1 = polish(q, lr, &x6, 12);
+            let mut p2 = polish(q, lr, &conj6(&x6), 12);
+            if cabs(p2.lambda - p1.lambda) <= 1e-8 * cabs(p1.lambda)
+                && overlap(q, &p1.x, &p2.x) > 0.5
+            {
+                p2 = polish_against(q, lr, &conj6(&x6), &[p1.x], 12);
+            }
+            if p1.lambda.im == 0.0
+                && p2.lambda.im == 0.0
+                && p1.residual <= 1e-13
+                && p2.residual <= 1e-13
+                && stayed(p1.lambda, l)
+                && stayed(p2.lambda, l)
+            {
+                reals.push((p1.lambda, p1.x));
+                reals.push((p2.lambda, p2.x));
+                continue;
+            }
+        }
         let was_complex = l.im > 0.0;
         let (l, x6) = if refine {
             let p = polish(q, l, &x6, 12);
-            if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) {
+            if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) && stayed(p.lambda, l)
+            {
                 (p.lambda, p.x)
             } else {
                 (l, x6)
