@@ -132,26 +132,48 @@ fn dense_path_flags_its_own_failures() {
     eprintln!("dense path: {flagged} cases off by > 1e-6, all flagged unverified");
 }
 
-/// Strong non-proportional damping, where branches are overdamped over part of the zone and
-/// the [001] and [111] axes keep exact TA and TO pairs. Before the dense fallback split
-/// rounding-split real double roots, kept refined roots at their own companion root and
-/// rebuilt inexact cluster members from the null space of Q, 73 of these 6,000 points failed
-/// here (FCC zeta 1-2 [001], BCC zeta 1-20 [001], SC zeta 1-2 [111]). Every point must pass its
+/// Strong non-proportional damping, where branches are overdamped over part of the zone, and
+/// rK = 0 (rotations without stiffness: a triple root at exactly 0); the [001] and [111] axes
+/// keep exact TA and TO pairs. The dense fallback now splits rounding-split real double roots,
+/// keeps refined roots at their own companion root, snaps zero roots to 0 and rebuilds
+/// inexact or collapsed cluster members from the null space of Q. Before, a scan of 144,000
+/// points over lattices, zeta 0-3, rK and rD 0-10 and five directions had 294 points failing
+/// their checks and this test failed on 73 of its first 6,000 points. Every point must pass its
 /// completeness checks, every root be backward stable, and the 12 roots must satisfy the
 /// trace identity of the QEP (an independent check).
 #[test]
 fn overdamped_sweeps_pass_their_completeness_checks() {
     let mut bad = Vec::new();
     for lat in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
-        for zeta in [0.5, 1.0, 2.0, 5.0, 20.0] {
+        let laws = [
+            (0.5, 1.0, 0.5),
+            (1.0, 1.0, 0.5),
+            (2.0, 1.0, 0.5),
+            (5.0, 1.0, 0.5),
+            (20.0, 1.0, 0.5),
+            // rK = 0: rotations without stiffness (a triple root at exactly 0), and small rK
+            // with strong tangential damping (a slow double rotational root)
+            (0.3, 0.0, 10.0),
+            (1.0, 0.0, 10.0),
+            (3.0, 0.0, 1.0),
+            (3.0, 0.0, 10.0),
+            (1.0, 0.1, 10.0),
+            (3.0, 0.1, 10.0),
+        ];
+        for (zeta, rk, rd) in laws {
             let model = Model::new(
                 lat.clone(),
-                ContactLaw::nondimensional(zeta, 1.0, 0.5).unwrap(),
+                ContactLaw::nondimensional(zeta, rk, rd).unwrap(),
                 0.4,
             )
             .unwrap();
             let solver = BlochSolver::new(model.clone()).unwrap();
-            for dir in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]] {
+            for dir in [
+                [0.0, 0.0, 1.0],
+                [1.0, 1.0, 1.0],
+                [0.3, -0.5, 0.8],
+                [0.1, 0.2, 0.97],
+            ] {
                 let khats = grainwave::bloch::sweep::logspace(0.01, 1.0, 200);
                 let ks = grainwave::bloch::sweep::straight_line(dir, &khats);
                 let sweep = solver.sweep(&ks, Some(dir)).unwrap();
@@ -167,7 +189,7 @@ fn overdamped_sweeps_pass_their_completeness_checks() {
                     let scale: f64 = roots.iter().map(|r| r.omega.norm()).sum();
                     if !p.verified || worst > 1e-13 || (sum + trace).norm() > 1e-11 * scale {
                         bad.push(format!(
-                            "{:?} zeta {zeta} k {:?}: verified {}, eta {worst:e}, trace {:e}",
+                            "{:?} zeta {zeta} rK {rk} rD {rd} k {:?}: verified {}, eta {worst:e}, trace {:e}",
                             lat.kind(),
                             p.k,
                             p.verified,

@@ -180,7 +180,7 @@ fn mode_from_root(q: &BlochQep, l: C64, x: CVec6, res: f64) -> RawMode {
     let p2 = if other == l {
         None
     } else {
-        Some(polish(q, other, &x, 8))
+        Some(polish(q, other, &x, 12))
     };
     let (l2, x2) = match p2 {
         Some(p) if p.lambda.im == 0.0 => (p.lambda, p.x),
@@ -404,6 +404,45 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
     }
 }
 
+/// Real roots that coincide (sorted by size; to 1e-8 relative, or all below 1e-10 of the
+/// largest root, i.e. zero) with a member that is no eigenvector to working precision, or
+/// with two members sharing one vector: the
+/// companion's vectors of a repeated eigenvalue can be far off (rK = 0 leaves the rotations
+/// without stiffness, a triple root at exactly 0 whose companion vectors had residuals of
+/// 1e-10). Their eigenspace is rebuilt from the null space of Q at the cluster's root (0 for
+/// the zero cluster).
+fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
+    let scale = reals.iter().map(|r| cabs(r.0)).fold(0.0, f64::max);
+    let zero = |l: C64| cabs(l) <= 1e-10 * scale;
+    let mut i = 0;
+    while i < reals.len() {
+        let li = reals[i].0;
+        let mut j = i + 1;
+        while j < reals.len()
+            && ((zero(li) && zero(reals[j].0))
+                || cabs(reals[j].0 - li) <= 1e-8 * cabs(li).max(cabs(reals[j].0)))
+        {
+            j += 1;
+        }
+        let inexact = reals[i..j].iter().any(|r| residual(q, r.0, &r.1) > 1e-13);
+        let collapsed =
+            (i..j).any(|a| (a + 1..j).any(|b| overlap(q, &reals[a].1, &reals[b].1) > 0.5));
+        if j - i >= 2 && (inexact || collapsed) {
+            let l = if zero(li) {
+                C64::new(0.0, 0.0)
+            } else {
+                reals[i..j].iter().map(|r| r.0).sum::<C64>() / (j - i) as f64
+            };
+            if let Some(v) = null_space_modes(q, l, j - i) {
+                for (r, (lv, x, _)) in reals[i..j].iter_mut().zip(v) {
+                    *r = (C64::new(lv.re, 0.0), x);
+                }
+            }
+        }
+        i = j;
+    }
+}
+
 /// `m` eigenpairs at a root `l` of multiplicity m: the right singular vectors of Q(l) of its
 /// m smallest singular values, each polished (kept M-orthogonal to the ones before, which stays
 /// inside one eigenspace). None unless every pair is exact and stayed at `l`.
@@ -417,7 +456,10 @@ fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f
     for c in (6 - m.min(6)..6).rev() {
         let x: CVec6 = std::array::from_fn(|i| C64::new(v[(i, c)].re, v[(i, c)].im));
         let p = polish_against(q, l, &x, &found, 6);
-        if p.residual > 1e-13 || cabs(p.lambda - l) > STAYED * cabs(l) {
+        let moved = cabs(p.lambda - l);
+        if p.residual > 1e-13
+            || (moved > STAYED * cabs(l) && !(l == C64::new(0.0, 0.0) && moved <= 1e-13))
+        {
             return None;
         }
         found.push(p.x);
@@ -439,6 +481,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     // Other moves are kept: at tiny k the companion's small roots are off by up to 1e-3
     // relative, and refinement must move them.
     let all: Vec<C64> = pairs.iter().map(|(l, _)| *l).collect();
+    let rho = all.iter().map(|&l| cabs(l)).fold(0.0, f64::max);
     let stayed = |p: C64, l: C64| {
         let dist = cabs(p - l);
         !(l.im.abs() > 1e-3 * cabs(l) && p.im == 0.0)
@@ -450,6 +493,18 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     for (l, x) in pairs {
         let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
         normalize(&mut x6);
+        if refine && cabs(l) <= 1e-10 * rho {
+            // a zero root (free rotations at rK = 0, free modes): the companion returns a
+            // repeated 0 as roots of size eps rho, some of them complex; exactly 0, its
+            // vectors rebuilt by refine_real_clusters where they are inexact
+            if l.im >= 0.0 {
+                reals.push((C64::new(0.0, 0.0), x6));
+                if l.im > 0.0 {
+                    reals.push((C64::new(0.0, 0.0), conj6(&x6)));
+                }
+            }
+            continue;
+        }
         if l.im < 0.0 {
             continue;
         }
@@ -524,8 +579,9 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     }
     let starts: Vec<CVec6> = modes.iter().map(|m| m.slow.1).collect();
     refine_clusters(q, &mut modes, &starts);
-    // pair the real roots: slow half with fast half by eigenvector overlap
     reals.sort_by(|a, b| cabs(a.0).total_cmp(&cabs(b.0)));
+    refine_real_clusters(q, &mut reals);
+    // pair the real roots: slow half with fast half by eigenvector overlap
     let half = reals.len() / 2;
     let (slow, fast) = reals.split_at(half);
     let mut used = vec![false; half];
