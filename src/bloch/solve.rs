@@ -404,8 +404,8 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
     }
 }
 
-/// Real roots that coincide (sorted by size; to 1e-8 relative, or all below 1e-10 of the
-/// largest root, i.e. zero) with a member that is no eigenvector to working precision, or
+/// Real roots that coincide (sorted by size; to 1e-8 relative, or all zero to the companion's
+/// precision, [`ZERO_ROOT`]) with a member that is no eigenvector to working precision, or
 /// with two members sharing one vector: the
 /// companion's vectors of a repeated eigenvalue can be far off (rK = 0 leaves the rotations
 /// without stiffness, a triple root at exactly 0 whose companion vectors had residuals of
@@ -413,7 +413,7 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
 /// the zero cluster).
 fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
     let scale = reals.iter().map(|r| cabs(r.0)).fold(0.0, f64::max);
-    let zero = |l: C64| cabs(l) <= 1e-10 * scale;
+    let zero = |l: C64| cabs(l) <= ZERO_ROOT * scale;
     let mut i = 0;
     while i < reals.len() {
         let li = reals[i].0;
@@ -468,6 +468,12 @@ fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f
     Some(out)
 }
 
+/// Companion roots below this fraction of the largest root are zero to its precision (its
+/// absolute error is about eps times the largest root): free rotations at rK = 0 come out as
+/// roots of 1e-14 at a largest root of 2.4e3. Small genuine roots of a stiff spectrum (slow
+/// overdamped roots of 1e-5 beside fast ones of 1e6) stay above it.
+const ZERO_ROOT: f64 = 100.0 * f64::EPSILON;
+
 /// How far (relative) a cluster's refined root may move from the cluster's mean.
 const STAYED: f64 = 1e-6;
 
@@ -493,7 +499,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     for (l, x) in pairs {
         let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
         normalize(&mut x6);
-        if refine && cabs(l) <= 1e-10 * rho {
+        if refine && cabs(l) <= ZERO_ROOT * rho {
             // a zero root (free rotations at rK = 0, free modes): the companion returns a
             // repeated 0 as roots of size eps rho, some of them complex; exactly 0, its
             // vectors rebuilt by refine_real_clusters where they are inexact
