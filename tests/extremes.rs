@@ -203,6 +203,49 @@ fn overdamped_sweeps_pass_their_completeness_checks() {
     assert!(bad.is_empty(), "{} points:\n{}", bad.len(), bad.join("\n"));
 }
 
+/// A zero-energy mechanism away from k = 0: a planar square list of normals has an
+/// out-of-plane mode (z translation with rotations) of exactly zero frequency at in-plane k.
+/// The proportional path took w = sqrt(mu) of Jacobi's mu (error eps ||K||) and reported
+/// 1.2e-8; the general path, the dense path and now the proportional one put it below 1e-12.
+#[test]
+fn a_mechanism_at_nonzero_k_is_an_exact_zero_on_every_path() {
+    let planar = Lattice::from_normals(vec![
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, -1.0, 0.0],
+    ])
+    .unwrap();
+    let k = [0.3, 0.2, 0.0];
+    for (rd, path) in [
+        (1.0, PathChoice::Auto),
+        (0.5, PathChoice::Auto),
+        (0.5, PathChoice::Dense),
+    ] {
+        let model = Model::new(
+            planar.clone(),
+            ContactLaw::nondimensional(0.05, 1.0, rd).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let mut s = BlochSolver::new(model).unwrap();
+        s.path = path;
+        let p = s.solve(k, None).unwrap();
+        let roots = p.all_roots();
+        let zeros = roots.iter().filter(|r| r.omega.norm() <= 1e-12).count();
+        assert!(
+            zeros >= 2,
+            "rD {rd} {:?}: {:?}",
+            p.path,
+            roots.iter().map(|r| r.omega).collect::<Vec<_>>()
+        );
+        // the others are ordinary roots, far from zero
+        assert!(roots
+            .iter()
+            .all(|r| r.omega.norm() <= 1e-12 || r.omega.norm() > 1e-3));
+    }
+}
+
 // ---------------------------------------------------------------- physical unit scales
 
 /// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.

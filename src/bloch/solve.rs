@@ -216,9 +216,20 @@ fn undamped_modes(q: &BlochQep) -> ([f64; 6], [CVec6; 6]) {
 
 fn proportional_path(q: &BlochQep, c: f64) -> Vec<RawMode> {
     let (mu, xs) = undamped_modes(q);
+    let mu_max = mu.iter().fold(0.0f64, |a, &b| a.max(b));
     (0..6)
         .map(|i| {
-            let (m, x) = (mu[i], xs[i]);
+            let x = xs[i];
+            // Jacobi's eigenvalues carry an absolute error of about eps mu_max, and w ~ sqrt(mu)
+            // turns it into sqrt(eps) for a zero mode (a planar lattice's out-of-plane
+            // mechanism came out as w = 1.2e-8). Small ones are taken from the Rayleigh
+            // quotient of the factor form instead: exact to rounding for an exact null vector,
+            // and second order in the vector's error otherwise.
+            let m = if mu[i] <= 1e-6 * mu_max {
+                (q.stiffness_form(&x) / q.mass_form(&x)).max(0.0)
+            } else {
+                mu[i]
+            };
             let mut x = x;
             normalize(&mut x);
             // lambda^2 + c mu lambda + mu = 0
