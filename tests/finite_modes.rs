@@ -301,3 +301,29 @@ fn bad_input_is_refused() {
     o.tol = 0.0;
     assert!(err(o).contains("tol"));
 }
+
+/// A block so small that the Krylov space is the whole space (SC 3x1x1 free: 3 spheres,
+/// 18 DOF, 12 mechanisms): the iteration used to stop one partial block short of the full
+/// space and gave up after 300 restarts; now it takes the last partial block and the
+/// Rayleigh-Ritz step is exact. Both paths agree with the dense linearisation.
+#[test]
+fn a_block_smaller_than_the_subspace_converges_exactly() {
+    let l = Lattice::sc();
+    let b = Block::uniform(&l, [3, 1, 1], Boundary::Free).unwrap();
+    for (rd, path) in [
+        (1.0, ModePath::ProportionalLanczos),
+        (0.5, ModePath::ShiftInvertQep),
+    ] {
+        let m = model(l.clone(), 0.05, 1.0, rd);
+        let mat = Matrices::assemble(&b, &m);
+        let mut o = opts(2.0, 4);
+        o.proportional = m.law.proportional_factor();
+        let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+        assert_eq!(sol.path, path);
+        let dense: Vec<C64> = dense_roots(&mat).unwrap().iter().map(|r| r.0).collect();
+        let want = nearest_with_clusters(&dense, 2.0, 4);
+        let got: Vec<C64> = sol.modes.iter().map(|m| m.omega).collect();
+        assert_eq!(got.len(), want.len(), "rD {rd}: {got:?} vs {want:?}");
+        assert!(match_sets(got, &want) < 1e-12, "rD {rd}");
+    }
+}

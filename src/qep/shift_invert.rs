@@ -388,7 +388,9 @@ pub fn block_krylov_schur(
     let mut verified_take = 0usize;
     loop {
         // expand
-        while k < nv && (nv + (nv - k) <= cap || nv == dim) {
+        // a subspace as large as the whole space takes a last partial block (then the
+        // Rayleigh-Ritz step is exact); otherwise whole blocks up to the cap
+        while k < nv && (nv + (nv - k) <= cap || nv == dim || cap == dim) {
             let bb = nv - k;
             let x = v.as_ref().subcols(k, bb);
             let mut w = op(x)?;
@@ -405,6 +407,10 @@ pub fn block_krylov_schur(
                 break;
             }
             let add = bb.min(dim - nv);
+            // the last partial block of an exhausted space: the new vectors span the whole
+            // complement, so every column of the block has coefficients on them (not only the
+            // first `add`, whose R the QR gives)
+            let full = (add < bb).then(|| w.clone());
             let w = if add < bb {
                 w.as_ref().subcols(0, add).to_owned()
             } else {
@@ -414,9 +420,13 @@ pub fn block_krylov_schur(
             let (q, r) = orthonormalize(vv, w, &scale[..add], &mut rng, opts.real_start);
             prof[1] += tp.elapsed().as_secs_f64();
             v.as_mut().subcols_mut(nv, add).copy_from(&q);
-            // R is add x add; coefficients of the (bb - add) dropped columns are lost only when
-            // the space is exhausted (then the next step ends the iteration exactly)
-            h.as_mut().submatrix_mut(nv, k, add, add).copy_from(&r);
+            match full {
+                Some(wf) => {
+                    let c = q.adjoint() * &wf;
+                    h.as_mut().submatrix_mut(nv, k, add, bb).copy_from(&c);
+                }
+                None => h.as_mut().submatrix_mut(nv, k, add, add).copy_from(&r),
+            }
             k = nv;
             nv += add;
         }
