@@ -482,6 +482,41 @@ fn target_zero_finds_the_rigid_body_modes_with_a_message() {
     }
 }
 
+/// A small periodic block whose wanted set at target 1 reaches w = 0 (FCC 1x1x3: 12 spheres):
+/// the rigid translations' defective double roots came back scattered to +-5e-8 (and counted
+/// as missing); they are deflated at every target now and reported exactly.
+#[test]
+fn rigid_translations_are_exact_when_a_nonzero_target_reaches_them() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&model.lattice, [1, 1, 3], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    let sol = solve_modes(&mat, &options(1.0, 6, &law, true), |_| {}).unwrap();
+    let zeros: Vec<&C64> = sol
+        .modes
+        .iter()
+        .map(|m| &m.omega)
+        .filter(|w| w.norm() < 1e-3)
+        .collect();
+    assert_eq!(
+        zeros.len(),
+        6,
+        "{:?}",
+        sol.modes.iter().map(|m| m.omega).collect::<Vec<_>>()
+    );
+    assert!(zeros.iter().all(|w| w.norm() == 0.0), "{zeros:?}");
+    assert!(
+        sol.messages
+            .iter()
+            .any(|m| m.contains("rigid translations")),
+        "{:?}",
+        sol.messages
+    );
+    let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(1.0)).unwrap();
+    assert!(v.missing.is_empty(), "{:?}", v.missing);
+    assert!(v.max_rel_error <= 1e-12, "{}", v.max_rel_error);
+}
+
 #[test]
 fn nev_beyond_the_modes_in_a_window_returns_exactly_the_window() {
     let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();

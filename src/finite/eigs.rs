@@ -575,13 +575,13 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
     // the linearisation with an M-orthogonal invariant complement, so the iteration runs in
     // the complement and they are reported exactly.
-    let null = if o.target == 0.0 && o.window.is_none() {
-        rigid_translations(mat)
-    } else {
-        Vec::new()
-    };
+    // At other targets they are deflated too (a small block's wanted set can reach w = 0,
+    // where the defective roots would come back scattered by sqrt(eps)), and join the Ritz
+    // values in the final selection.
+    let at_zero = o.target == 0.0 && o.window.is_none();
+    let null = rigid_translations(mat);
     let deflated_opts;
-    let o = if null.is_empty() {
+    let o = if null.is_empty() || !at_zero {
         o
     } else {
         let m = format!(
@@ -700,31 +700,64 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         })
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
-    let sel = select(&ws, o);
-    let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
-    for t in &null {
-        // the deflated double roots w = 0 form cluster 0 (nearest the target)
-        let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
-        let zero = FiniteMode {
-            omega: C64::new(0.0, 0.0),
-            backward_error: mat.backward_error(C64::new(0.0, 0.0), &x),
-            vector: per_sphere(&x),
-            cluster: 0,
-        };
-        modes.push(zero.clone());
-        modes.push(zero);
-    }
-    let shift_ids = usize::from(!null.is_empty());
-    modes.extend(
+    let modes: Vec<FiniteMode> = if !at_zero && !null.is_empty() {
+        // the exact double roots w = 0 of the deflated translations compete in the selection
+        let mut ws_all: Vec<C64> = vec![C64::new(0.0, 0.0); 2 * null.len()];
+        let mut xs_all: Vec<Vec<C64>> = null
+            .iter()
+            .flat_map(|t| {
+                let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+                [x.clone(), x]
+            })
+            .collect();
+        ws_all.extend(ws.iter().copied());
+        xs_all.extend(xs);
+        let sel = select(&ws_all, o);
+        if sel.iter().any(|&(i, _)| i < 2 * null.len()) {
+            let m = format!(
+                "{} rigid translations (w = 0, double roots, K U = D U = 0) are among the \
+                 wanted modes: deflated from the iteration and reported exactly",
+                null.len()
+            );
+            log(&m);
+            messages.push(m);
+        }
         sel.par_iter()
             .map(|&(i, c)| FiniteMode {
-                omega: ws[i],
-                backward_error: mat.backward_error(ws[i], &xs[i]),
-                vector: per_sphere(&xs[i]),
-                cluster: c + shift_ids,
+                omega: ws_all[i],
+                backward_error: mat.backward_error(ws_all[i], &xs_all[i]),
+                vector: per_sphere(&xs_all[i]),
+                cluster: c,
             })
-            .collect::<Vec<_>>(),
-    );
+            .collect()
+    } else {
+        let sel = select(&ws, o);
+        let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
+        for t in &null {
+            // the deflated double roots w = 0 form cluster 0 (nearest the target)
+            let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+            let zero = FiniteMode {
+                omega: C64::new(0.0, 0.0),
+                backward_error: mat.backward_error(C64::new(0.0, 0.0), &x),
+                vector: per_sphere(&x),
+                cluster: 0,
+            };
+            modes.push(zero.clone());
+            modes.push(zero);
+        }
+        let shift_ids = usize::from(!null.is_empty());
+        modes.extend(
+            sel.par_iter()
+                .map(|&(i, c)| FiniteMode {
+                    omega: ws[i],
+                    backward_error: mat.backward_error(ws[i], &xs[i]),
+                    vector: per_sphere(&xs[i]),
+                    cluster: c + shift_ids,
+                })
+                .collect::<Vec<_>>(),
+        );
+        modes
+    };
     if out.max_dim < 2 * n {
         cluster_warning(&modes, out.block, out.verified, &mut messages, log);
     }
