@@ -291,6 +291,11 @@ fn both_zero(a: C64, b: C64) -> bool {
     a.norm() <= ZERO_ROOT_TOL && b.norm() <= ZERO_ROOT_TOL
 }
 
+/// A real vector (a rigid translation) as a complex one.
+fn to_complex(t: &[f64]) -> Vec<C64> {
+    t.iter().map(|&v| C64::new(v, 0.0)).collect()
+}
+
 fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
     let nrm = x
         .iter()
@@ -706,7 +711,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let mut xs_all: Vec<Vec<C64>> = null
             .iter()
             .flat_map(|t| {
-                let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+                let x = to_complex(t);
                 [x.clone(), x]
             })
             .collect();
@@ -735,7 +740,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
         for t in &null {
             // the deflated double roots w = 0 form cluster 0 (nearest the target)
-            let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+            let x = to_complex(t);
             let zero = FiniteMode {
                 omega: C64::new(0.0, 0.0),
                 backward_error: mat.backward_error(C64::new(0.0, 0.0), &x),
@@ -796,7 +801,7 @@ fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
         let t: Vec<f64> = (0..n)
             .map(|i| if i % 6 == d { 1.0 / mass.sqrt() } else { 0.0 })
             .collect();
-        let tc: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+        let tc = to_complex(&t);
         let (mut kt, mut dt) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
         mat.apply_sym(&mat.k, &tc, &mut kt);
         mat.apply_sym(&mat.d, &tc, &mut dt);
