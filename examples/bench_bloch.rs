@@ -1,10 +1,10 @@
 //! Bloch sweep throughput: k-points per second with eigenvectors, backward errors and branch
 //! labels (continuity-followed), for general and proportional damping.
 //!
-//!     cargo run --release --example bench_bloch [POINTS] [REPEATS]
+//!     cargo run --release --example bench_bloch [POINTS] [REPEATS] [CASE]
 //!
 //! Prints the machine, its thread count and the median of REPEATS runs (default 1e5 points, 5
-//! runs). Compare with `python3 benches/numpy_companion.py` (batched numpy eig).
+//! runs). CASE (a substring, e.g. `proportional`) runs only the matching cases. Compare with `python3 benches/numpy_companion.py` (batched numpy eig).
 
 use grainwave::bloch::sweep::{logspace, straight_line};
 use grainwave::bloch::{BlochSolver, PathChoice};
@@ -20,6 +20,7 @@ fn main() -> grainwave::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let only: Option<&str> = args.get(3).map(String::as_str);
     println!("machine: {}", grainwave::io::machine::describe());
     println!("threads: {}", rayon::current_num_threads());
     println!(
@@ -73,6 +74,9 @@ fn main() -> grainwave::Result<()> {
             PathChoice::Dense,
         ),
     ] {
+        if only.is_some_and(|o| !name.contains(o)) {
+            continue;
+        }
         let model = Model::new(lat, ContactLaw::nondimensional(zeta, rk, rd)?, 0.4)?;
         let mut solver = BlochSolver::new(model)?;
         solver.path = path;
