@@ -21,7 +21,7 @@ use grainwave::bloch::matrices::hermitian_matrices;
 use grainwave::bloch::solve::hermitian_backward_error;
 use grainwave::bloch::{BlochSolver, PathChoice};
 use grainwave::finite::{
-    solve_modes, Block, Boundary, Matrices, ModeOptions, ModePath, ModeSolution,
+    eigs::dense_roots, solve_modes, Block, Boundary, Matrices, ModeOptions, ModePath, ModeSolution,
 };
 use grainwave::model::{ContactLaw, Lattice, LatticeKind, Model, Scales};
 use grainwave::qep::omega_from_lambda;
@@ -761,4 +761,75 @@ fn validates_at_target_zero(
         worst_be
     );
     worst_be
+}
+
+/// Free blocks: the three rigid rotations are, like the translations, defective double roots
+/// w = 0 (K U = D U = 0). Before they were deflated they came back scattered to +-1e-8 on
+/// both paths (on the proportional one some as imaginary pairs, from a negative rounded mu),
+/// and the general path's other modes converged to backward errors of 3e-10 only. Now: exact
+/// zeros, as many as the dense spectrum has near 0, and the rest on the dense roots.
+#[test]
+fn free_block_rigid_rotations_are_exact_zeros_on_both_paths() {
+    for (law, general, nev) in [
+        (ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(), true, 16),
+        (ContactLaw::nondimensional(0.0, 1.0, 1.0).unwrap(), false, 14),
+    ] {
+        let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+        let block = Block::uniform(&model.lattice, [2, 2, 2], Boundary::Free).unwrap();
+        let mat = Matrices::assemble(&block, &model);
+        assert_eq!(mat.rigid_modes().len(), 6);
+        let sol = solve_modes(&mat, &options(0.0, nev, &law, general), |_| {}).unwrap();
+        assert!(
+            sol.messages
+                .iter()
+                .any(|m| m.contains("3 rigid translations and 3 rigid rotations")),
+            "{:?}",
+            sol.messages
+        );
+        let dense = dense_roots(&mat).unwrap();
+        let dense_zeros = dense.iter().filter(|(w, _)| w.norm() < 1e-4).count();
+        assert_eq!(dense_zeros, 12);
+        let zeros: Vec<C64> = sol
+            .modes
+            .iter()
+            .map(|m| m.omega)
+            .filter(|w| w.norm() < 1e-4)
+            .collect();
+        assert_eq!(zeros.len(), dense_zeros, "{:?}: {zeros:?}", sol.path);
+        assert!(zeros.iter().all(|w| w.norm() == 0.0), "{zeros:?}");
+        for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-4) {
+            let near = dense
+                .iter()
+                .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(near <= 1e-9, "{:?}: {} off by {near:e}", sol.path, m.omega);
+            assert!(m.backward_error <= 1e-12, "{:?}: {:e}", sol.path, m.backward_error);
+        }
+        for m in &sol.modes {
+            assert!(m.backward_error <= 1e-12, "{:e}", m.backward_error);
+        }
+    }
+}
+
+/// The free simple cubic block's surface mechanisms (6 + Nx + Ny + Nz zero modes, six of them
+/// rigid) on the proportional path: the rigid ones deflated, the mechanisms from inverse
+/// iteration and the factor-form Rayleigh quotient, so every zero comes out at rounding level
+/// (it was sqrt(eps) ~ 1e-8, from w = sqrt(mu)).
+#[test]
+fn free_simple_cubic_mechanisms_are_zeros_to_rounding() {
+    let law = ContactLaw::nondimensional(0.0, 1.0, 1.0).unwrap();
+    let model = Model::new(Lattice::sc(), law, 0.4).unwrap();
+    let block = Block::uniform(&model.lattice, [2, 2, 2], Boundary::Free).unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    let sol = solve_modes(&mat, &options(0.0, 24, &law, false), |_| {}).unwrap();
+    let small: Vec<C64> = sol
+        .modes
+        .iter()
+        .map(|m| m.omega)
+        .filter(|w| w.norm() < 1e-4)
+        .collect();
+    assert_eq!(small.len(), 2 * (6 + 6), "{small:?}");
+    assert!(small.iter().all(|w| w.norm() <= 1e-14), "{small:?}");
+    let exact = small.iter().filter(|w| w.norm() == 0.0).count();
+    assert_eq!(exact, 12, "the six rigid-body modes, deflated");
 }

@@ -262,3 +262,65 @@ fn bloch_reduction_at_allowed_k() {
         }
     }
 }
+
+/// The factor forms (sum over contacts of Delta^T S Delta, Delta^T Dc Delta) are the quadratic
+/// forms of the assembled K and D, for every lattice and boundary.
+#[test]
+fn factor_forms_are_the_quadratic_forms_of_k_and_d() {
+    let mut seed = 0x1234_5678_9abc_def1u64;
+    let mut rnd = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for l in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        for b in [Boundary::Periodic, Boundary::Free] {
+            let block = Block::new(&l, [2, 3, 2], [b, Boundary::Free, b]).unwrap();
+            let mat = Matrices::assemble(&block, &model(l.clone(), 0.7));
+            let x: Vec<C64> = (0..mat.n).map(|_| C64::new(rnd(), rnd())).collect();
+            let mut kx = vec![C64::new(0.0, 0.0); mat.n];
+            let mut dx = vec![C64::new(0.0, 0.0); mat.n];
+            mat.apply_sym(&mat.k, &x, &mut kx);
+            mat.apply_sym(&mat.d, &x, &mut dx);
+            let q = |y: &[C64]| -> f64 { x.iter().zip(y).map(|(a, b)| (a.conj() * b).re).sum() };
+            let (fk, fd) = mat.forms(&x);
+            assert!((fk - q(&kx)).abs() <= 1e-12 * fk, "{fk} {}", q(&kx));
+            assert!((fd - q(&dx)).abs() <= 1e-12 * fd, "{fd} {}", q(&dx));
+            let mx: f64 = x.iter().zip(&mat.mass).map(|(a, m)| a.norm_sqr() * m).sum();
+            assert_eq!(mat.mass_form(&x), mx);
+        }
+    }
+}
+
+/// The rigid-body modes: M-orthonormal, annihilated by K and D to rounding, and as many as
+/// the boundaries allow (a rotation about an axis survives only if both other axes are free).
+#[test]
+fn rigid_modes_are_exact_null_vectors_of_k_and_d() {
+    use Boundary::{Free as F, Periodic as P};
+    for l in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        for (bd, count) in [([F, F, F], 6), ([P, P, P], 3), ([F, F, P], 4), ([P, F, F], 4), ([P, P, F], 3)] {
+            let block = Block::new(&l, [2, 2, 3], bd).unwrap();
+            let mat = Matrices::assemble(&block, &model(l.clone(), 0.7));
+            let modes = mat.rigid_modes();
+            assert_eq!(modes.len(), count, "{:?} {bd:?}", l.kind());
+            let (_, nd, nk) = mat.norms();
+            for (a, t) in modes.iter().enumerate() {
+                for (b, s) in modes.iter().enumerate() {
+                    let dot: f64 = (0..mat.n).map(|i| t[i] * s[i] * mat.mass[i]).sum();
+                    let want = if a == b { 1.0 } else { 0.0 };
+                    assert!((dot - want).abs() < 1e-14, "{dot}");
+                }
+                let x: Vec<C64> = t.iter().map(|&v| C64::new(v, 0.0)).collect();
+                let mut kx = vec![C64::new(0.0, 0.0); mat.n];
+                let mut dx = vec![C64::new(0.0, 0.0); mat.n];
+                mat.apply_sym(&mat.k, &x, &mut kx);
+                mat.apply_sym(&mat.d, &x, &mut dx);
+                let nx: f64 = t.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let nr = |y: &[C64]| y.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+                assert!(nr(&kx) <= 1e-14 * nk * nx, "{:e}", nr(&kx) / (nk * nx));
+                assert!(nr(&dx) <= 1e-14 * nd * nx, "{:e}", nr(&dx) / (nd * nx));
+            }
+        }
+    }
+}

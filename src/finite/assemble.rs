@@ -37,6 +37,12 @@ pub struct Matrices {
     pub d: Vec<f64>,
     /// Integer site coordinates of the spheres (units of a/2), for geometric orderings.
     pub sites: Vec<[i64; 3]>,
+    /// Sphere centres (units of R), for the rigid rotations of [`Matrices::rigid_modes`].
+    pub positions: Vec<[f64; 3]>,
+    /// The contacts (p, q, unit normal p -> q), for the factor forms [`Matrices::forms`].
+    pub contacts: Vec<(usize, usize, [f64; 3])>,
+    /// The contact law (non-dimensional), for the factor forms.
+    pub law: crate::model::ContactLaw,
 }
 
 /// Adds a G_a^T S G_b block: G = [e I, -N^x] with e = +1 (p side) or -1 (q side).
@@ -123,7 +129,108 @@ impl Matrices {
             k,
             d,
             sites: block.sites().to_vec(),
+            positions: block.positions().to_vec(),
+            contacts: block.contacts().iter().map(|c| (c.p, c.q, c.n)).collect(),
+            law,
         }
+    }
+
+    /// (x^H K x, x^H D x) in factor form: the sum over contacts of Delta^H S Delta and
+    /// Delta^H Dc Delta, with Delta = u_p - u_q - n x (R theta_p + R theta_q) the contact's
+    /// relative displacement. Both are >= 0, and for an exact null vector (a rigid-body mode,
+    /// a mechanism) they are of the order of (eps |x|)^2, where x^H (K x) would be of the
+    /// order of eps |x|^2: a zero mode's w = sqrt(x^H K x / x^H M x) comes out at rounding
+    /// level instead of sqrt(eps).
+    pub fn forms(&self, x: &[C64]) -> (f64, f64) {
+        let law = self.law;
+        self.contacts
+            .par_iter()
+            .map(|&(p, q, n)| {
+                let (up, uq) = (&x[6 * p..6 * p + 6], &x[6 * q..6 * q + 6]);
+                let th = [up[3] + uq[3], up[4] + uq[4], up[5] + uq[5]];
+                // n x th
+                let nxt = [
+                    th[2] * n[1] - th[1] * n[2],
+                    th[0] * n[2] - th[2] * n[0],
+                    th[1] * n[0] - th[0] * n[1],
+                ];
+                let dl: [C64; 3] = std::array::from_fn(|i| up[i] - uq[i] - nxt[i]);
+                let dn = dl[0] * n[0] + dl[1] * n[1] + dl[2] * n[2];
+                let tang: f64 = (0..3).map(|i| (dl[i] - dn * n[i]).norm_sqr()).sum();
+                let norm = dn.norm_sqr();
+                (law.kn * norm + law.kt * tang, law.dn * norm + law.dt * tang)
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+    }
+
+    /// x^H M x.
+    pub fn mass_form(&self, x: &[C64]) -> f64 {
+        x.iter().zip(&self.mass).map(|(v, m)| v.norm_sqr() * m).sum()
+    }
+
+    /// The rigid-body modes that K and D annihilate exactly: the three translations (u = e_d
+    /// on every sphere) and the three rotations about the centroid (u_p = e x (x_p - c),
+    /// R theta_p = e), each kept only if its factor forms vanish to rounding (a periodic axis
+    /// admits no rotation that moves along it), M-orthonormalised. Their span is in the null
+    /// space of K and D, so each is a defective double root w = 0 of the QEP, which the
+    /// Krylov iterations deflate and report exactly.
+    pub fn rigid_modes(&self) -> Vec<Vec<f64>> {
+        let ns = self.n / 6;
+        if ns == 0 {
+            return Vec::new();
+        }
+        let mut c = [0.0; 3];
+        for x in &self.positions {
+            for i in 0..3 {
+                c[i] += x[i] / ns as f64;
+            }
+        }
+        let mut cands: Vec<Vec<f64>> = Vec::with_capacity(6);
+        for d in 0..3 {
+            cands.push((0..self.n).map(|i| if i % 6 == d { 1.0 } else { 0.0 }).collect());
+        }
+        for d in 0..3 {
+            let mut e = [0.0; 3];
+            e[d] = 1.0;
+            let mut v = vec![0.0; self.n];
+            for (p, x) in self.positions.iter().enumerate() {
+                let r = [x[0] - c[0], x[1] - c[1], x[2] - c[2]];
+                let u = [
+                    e[1] * r[2] - e[2] * r[1],
+                    e[2] * r[0] - e[0] * r[2],
+                    e[0] * r[1] - e[1] * r[0],
+                ];
+                v[6 * p..6 * p + 3].copy_from_slice(&u);
+                v[6 * p + 3..6 * p + 6].copy_from_slice(&e);
+            }
+            cands.push(v);
+        }
+        let law = self.law;
+        let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
+        let mut out: Vec<Vec<f64>> = Vec::new();
+        for v in cands {
+            let x: Vec<C64> = v.iter().map(|&a| C64::new(a, 0.0)).collect();
+            let (fk, fd) = self.forms(&x);
+            let size: f64 = v.iter().map(|a| a * a).sum();
+            if fk + fd > 1e-20 * stiff * size {
+                continue;
+            }
+            // M-orthonormalise against the ones kept (twice)
+            let mut v = v;
+            for _ in 0..2 {
+                for t in &out {
+                    let dot: f64 = (0..self.n).map(|i| v[i] * t[i] * self.mass[i]).sum();
+                    for i in 0..self.n {
+                        v[i] -= dot * t[i];
+                    }
+                }
+            }
+            let nm: f64 = (0..self.n).map(|i| v[i] * v[i] * self.mass[i]).sum::<f64>().sqrt();
+            if nm > 1e-8 * size.sqrt() {
+                out.push(v.iter().map(|a| a / nm).collect());
+            }
+        }
+        out
     }
 
     /// Neighbour spheres of sphere p (itself included), from the pattern.

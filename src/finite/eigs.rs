@@ -584,15 +584,15 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // where the defective roots would come back scattered by sqrt(eps)), and join the Ritz
     // values in the final selection.
     let at_zero = o.target == 0.0 && o.window.is_none();
-    let null = rigid_translations(mat);
+    let null = mat.rigid_modes();
     let deflated_opts;
     let o = if null.is_empty() || !at_zero {
         o
     } else {
         let m = format!(
-            "target 0: {} rigid translations (w = 0, double roots, K U = D U = 0) deflated from \
-             the iteration and reported exactly",
-            null.len()
+            "target 0: {} (w = 0, double roots, K U = D U = 0) deflated from the iteration and \
+             reported exactly",
+            rigid_description(&null)
         );
         log(&m);
         messages.push(m);
@@ -705,64 +705,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         })
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
-    let modes: Vec<FiniteMode> = if !at_zero && !null.is_empty() {
-        // the exact double roots w = 0 of the deflated translations compete in the selection
-        let mut ws_all: Vec<C64> = vec![C64::new(0.0, 0.0); 2 * null.len()];
-        let mut xs_all: Vec<Vec<C64>> = null
-            .iter()
-            .flat_map(|t| {
-                let x = to_complex(t);
-                [x.clone(), x]
-            })
-            .collect();
-        ws_all.extend(ws.iter().copied());
-        xs_all.extend(xs);
-        let sel = select(&ws_all, o);
-        if sel.iter().any(|&(i, _)| i < 2 * null.len()) {
-            let m = format!(
-                "{} rigid translations (w = 0, double roots, K U = D U = 0) are among the \
-                 wanted modes: deflated from the iteration and reported exactly",
-                null.len()
-            );
-            log(&m);
-            messages.push(m);
-        }
-        sel.par_iter()
-            .map(|&(i, c)| FiniteMode {
-                omega: ws_all[i],
-                backward_error: mat.backward_error(ws_all[i], &xs_all[i]),
-                vector: per_sphere(&xs_all[i]),
-                cluster: c,
-            })
-            .collect()
-    } else {
-        let sel = select(&ws, o);
-        let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
-        for t in &null {
-            // the deflated double roots w = 0 form cluster 0 (nearest the target)
-            let x = to_complex(t);
-            let zero = FiniteMode {
-                omega: C64::new(0.0, 0.0),
-                backward_error: mat.backward_error(C64::new(0.0, 0.0), &x),
-                vector: per_sphere(&x),
-                cluster: 0,
-            };
-            modes.push(zero.clone());
-            modes.push(zero);
-        }
-        let shift_ids = usize::from(!null.is_empty());
-        modes.extend(
-            sel.par_iter()
-                .map(|&(i, c)| FiniteMode {
-                    omega: ws[i],
-                    backward_error: mat.backward_error(ws[i], &xs[i]),
-                    vector: per_sphere(&xs[i]),
-                    cluster: c + shift_ids,
-                })
-                .collect::<Vec<_>>(),
-        );
-        modes
-    };
+    let owner: Vec<usize> = (0..ws.len()).collect();
+    let modes = finish_modes(mat, o, &null, at_zero, &ws, &xs, &owner, &mut messages, log);
     if out.max_dim < 2 * n {
         cluster_warning(&modes, out.block, out.verified, &mut messages, log);
     }
@@ -786,31 +730,146 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     })
 }
 
-/// The three rigid translations (u = e_d on every sphere, no rotation), M-normalised, that
-/// K and D annihilate (checked; a translation they do not annihilate is left out).
-fn rigid_translations(mat: &Matrices) -> Vec<Vec<f64>> {
+/// Two steps of inverse iteration, x <- (K - sigma M)^-1 M x, on the Ritz vectors whose mu
+/// is below `small` (zero modes left after the rigid-body deflation: mechanisms), then
+/// M-orthonormalised together. The Ritz vectors carry the tolerance's error (about 1e-10),
+/// and mu from their Rayleigh quotient its square, so w = sqrt(mu) would be ~1e-10 |sigma|^1/2;
+/// each step divides the contamination by the gap ratio |sigma| / mu_next (~1e-5 here).
+fn refine_null_vectors(
+    mat: &Matrices,
+    lu: &Factor<f64>,
+    values: &[c64],
+    mu_from: &dyn Fn(c64) -> f64,
+    small: f64,
+    null: &[Vec<f64>],
+    xs: &mut [Vec<C64>],
+) {
     let n = mat.n;
-    let (_, nd, nk) = mat.norms();
-    let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
-    let mut out = Vec::new();
-    for d in 0..3 {
-        let mass: f64 = (0..n).filter(|i| i % 6 == d).map(|i| mat.mass[i]).sum();
-        if mass <= 0.0 {
-            continue;
-        }
-        let t: Vec<f64> = (0..n)
-            .map(|i| if i % 6 == d { 1.0 / mass.sqrt() } else { 0.0 })
-            .collect();
-        let tc = to_complex(&t);
-        let (mut kt, mut dt) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
-        mat.apply_sym(&mat.k, &tc, &mut kt);
-        mat.apply_sym(&mat.d, &tc, &mut dt);
-        let tn = norm(&tc);
-        if norm(&kt) <= 1e-13 * nk * tn && norm(&dt) <= 1e-13 * nd * tn {
-            out.push(t);
+    let idx: Vec<usize> = (0..values.len())
+        .filter(|&j| mu_from(values[j]).abs() <= small)
+        .collect();
+    if idx.is_empty() {
+        return;
+    }
+    let mut x = Mat::<f64>::from_fn(n, idx.len(), |i, c| xs[idx[c]][i].re);
+    for _ in 0..2 {
+        let mut y = Mat::<f64>::from_fn(n, idx.len(), |i, c| x[(i, c)] * mat.mass[i]);
+        lu.solve_in_place(y.as_mut());
+        x = y;
+        // M-orthonormal, and M-orthogonal to the deflated rigid-body modes (twice)
+        for c in 0..idx.len() {
+            for _ in 0..2 {
+                for t in null {
+                    let d: f64 = (0..n).map(|i| x[(i, c)] * t[i] * mat.mass[i]).sum();
+                    for i in 0..n {
+                        x[(i, c)] -= d * t[i];
+                    }
+                }
+                for p in 0..c {
+                    let d: f64 = (0..n).map(|i| x[(i, c)] * x[(i, p)] * mat.mass[i]).sum();
+                    for i in 0..n {
+                        x[(i, c)] -= d * x[(i, p)];
+                    }
+                }
+            }
+            let nm: f64 = (0..n)
+                .map(|i| x[(i, c)] * x[(i, c)] * mat.mass[i])
+                .sum::<f64>()
+                .sqrt();
+            if nm > 0.0 && nm.is_finite() {
+                for i in 0..n {
+                    x[(i, c)] /= nm;
+                }
+            }
         }
     }
-    out
+    for (c, &j) in idx.iter().enumerate() {
+        if (0..n).all(|i| x[(i, c)].is_finite()) {
+            xs[j] = (0..n).map(|i| C64::new(x[(i, c)], 0.0)).collect();
+        }
+    }
+}
+
+/// The reported modes: the selection among the Ritz roots `ws` (root i has vector
+/// `xs[owner[i]]`), with the deflated rigid-body modes `null` as exact double roots w = 0.
+/// At target 0 they lead as cluster 0 (the iteration was asked for the rest); elsewhere they
+/// compete with the Ritz roots in the selection (a small block's wanted set can reach w = 0).
+#[allow(clippy::too_many_arguments)]
+fn finish_modes(
+    mat: &Matrices,
+    o: &ModeOptions,
+    null: &[Vec<f64>],
+    at_zero: bool,
+    ws: &[C64],
+    xs: &[Vec<C64>],
+    owner: &[usize],
+    messages: &mut Vec<String>,
+    log: &mut dyn FnMut(&str),
+) -> Vec<FiniteMode> {
+    let zeros: Vec<Vec<C64>> = null.iter().map(|t| to_complex(t)).collect();
+    let mode = |w: C64, x: &[C64], cluster: usize| FiniteMode {
+        omega: w,
+        backward_error: mat.backward_error(w, x),
+        vector: per_sphere(x),
+        cluster,
+    };
+    if !at_zero && !null.is_empty() {
+        // candidates: two exact zeros per rigid-body mode, then the Ritz roots
+        let nz = 2 * null.len();
+        let mut ws_all: Vec<C64> = vec![C64::new(0.0, 0.0); nz];
+        ws_all.extend(ws.iter().copied());
+        let vec_of = |i: usize| -> &[C64] {
+            if i < nz {
+                &zeros[i / 2]
+            } else {
+                &xs[owner[i - nz]]
+            }
+        };
+        let sel = select(&ws_all, o);
+        if sel.iter().any(|&(i, _)| i < nz) {
+            let m = format!(
+                "{} (w = 0, double roots, K U = D U = 0) are among the wanted modes: deflated \
+                 from the iteration and reported exactly",
+                rigid_description(null)
+            );
+            log(&m);
+            messages.push(m);
+        }
+        return sel
+            .par_iter()
+            .map(|&(i, c)| mode(ws_all[i], vec_of(i), c))
+            .collect();
+    }
+    let sel = select(ws, o);
+    let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
+    for x in &zeros {
+        // the deflated double roots w = 0 form cluster 0 (nearest the target)
+        let zero = mode(C64::new(0.0, 0.0), x, 0);
+        modes.push(zero.clone());
+        modes.push(zero);
+    }
+    let shift_ids = usize::from(!null.is_empty());
+    modes.extend(
+        sel.par_iter()
+            .map(|&(i, c)| mode(ws[i], &xs[owner[i]], c + shift_ids))
+            .collect::<Vec<_>>(),
+    );
+    modes
+}
+
+/// "3 rigid translations and 3 rigid rotations" for the deflated rigid-body modes
+/// ([`Matrices::rigid_modes`]: translations have no rotation component).
+fn rigid_description(null: &[Vec<f64>]) -> String {
+    let nt = null
+        .iter()
+        .filter(|v| v.iter().enumerate().all(|(i, &a)| i % 6 < 3 || a == 0.0))
+        .count();
+    let nr = null.len() - nt;
+    match (nt, nr) {
+        (_, 0) => format!("{nt} rigid translations"),
+        (0, _) => format!("{nr} rigid rotations"),
+        _ => format!("{nt} rigid translations and {nr} rigid rotations"),
+    }
 }
 
 fn cluster_warning(
@@ -932,6 +991,28 @@ fn solve_proportional(
         "factorised K - sigma M (real), n = {n}, in {factorization:.2} s"
     ));
     let t = Instant::now();
+    // the rigid-body modes (K U = 0, so D U = c K U = 0 too) are double roots w = 0, and
+    // w = sqrt(mu) would turn the Ritz values' rounding into sqrt(eps) (FCC 2^3 free: six
+    // rigid modes at +-1e-8, some imaginary): deflated from the iteration, reported exactly
+    let at_zero = o.target == 0.0 && o.window.is_none();
+    let null = mat.rigid_modes();
+    let deflated_opts;
+    let o = if null.is_empty() || !at_zero {
+        o
+    } else {
+        let m = format!(
+            "target 0: {} (w = 0, double roots, K U = 0) deflated from the iteration and \
+             reported exactly",
+            rigid_description(&null)
+        );
+        log(&m);
+        messages.push(m);
+        deflated_opts = ModeOptions {
+            nev: o.nev.saturating_sub(2 * null.len()).max(1),
+            ..o.clone()
+        };
+        &deflated_opts
+    };
     let b = default_block(o);
     let want0 = o.nev.max(1);
     let kopts = KrylovOptions {
@@ -958,10 +1039,24 @@ fn solve_proportional(
             }
         });
         lu.solve_in_place(r.as_mut());
-        let out = Mat::from_fn(n, bb, |i, j| {
+        let mut out = Mat::from_fn(n, bb, |i, j| {
             let im = if complex { r[(i, j + bb)] } else { 0.0 };
             c64::new(r[(i, j)] * sqm[i], im * sqm[i])
         });
+        // stay in the complement of the deflated rigid-body modes (M^1/2 t, orthonormal)
+        if !null.is_empty() {
+            out.as_mut().par_col_iter_mut().for_each(|mut col| {
+                for t in &null {
+                    let mut c = c64::new(0.0, 0.0);
+                    for i in 0..n {
+                        c += col[i] * (t[i] * sqm[i]);
+                    }
+                    for i in 0..n {
+                        col[i] -= c * (t[i] * sqm[i]);
+                    }
+                }
+            });
+        }
         op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };
@@ -1035,34 +1130,32 @@ fn solve_proportional(
     })?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let mut ws = Vec::new();
-    let mut owner = Vec::new();
-    for (j, &th) in out.values.iter().enumerate() {
-        for w in proportional_roots(mu_from(th), c) {
-            ws.push(w);
-            owner.push(j);
-        }
-    }
-    let xs: Vec<Vec<C64>> = (0..out.values.len())
+    let mut xs: Vec<Vec<C64>> = (0..out.values.len())
         .map(|j| {
             (0..n)
                 .map(|i| C64::new(out.vectors[(i, j)].re / sqm[i], 0.0))
                 .collect()
         })
         .collect();
-    let sel = select(&ws, o);
-    let modes: Vec<FiniteMode> = sel
-        .par_iter()
-        .map(|&(i, cl)| {
-            let x = &xs[owner[i]];
-            FiniteMode {
-                omega: ws[i],
-                backward_error: mat.backward_error(ws[i], x),
-                vector: per_sphere(x),
-                cluster: cl,
-            }
-        })
-        .collect();
+    refine_null_vectors(mat, &lu, &out.values, &mu_from, 1e-6 * mscale, &null, &mut xs);
+    let mut ws = Vec::new();
+    let mut owner = Vec::new();
+    for (j, &th) in out.values.iter().enumerate() {
+        let mut mu = mu_from(th);
+        // a small mu (a mechanism: another zero mode) carries the Ritz value's absolute error
+        // of about eps |sigma|, which w = sqrt(mu) would turn into sqrt(eps); the Rayleigh
+        // quotient in factor form is exact to rounding for a null vector (and second order in
+        // the vector's error otherwise)
+        if mu.abs() <= 1e-6 * mscale {
+            let (fk, _) = mat.forms(&xs[j]);
+            mu = fk / mat.mass_form(&xs[j]);
+        }
+        for w in proportional_roots(mu, c) {
+            ws.push(w);
+            owner.push(j);
+        }
+    }
+    let modes = finish_modes(mat, o, &null, at_zero, &ws, &xs, &owner, &mut messages, log);
     if out.max_dim < n {
         cluster_warning(&modes, out.block, out.verified, &mut messages, log);
     }
