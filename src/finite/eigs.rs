@@ -734,10 +734,16 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
 /// is below `small` (zero modes left after the rigid-body deflation: mechanisms), then
 /// M-orthonormalised together. The Ritz vectors carry the tolerance's error (about 1e-10),
 /// and mu from their Rayleigh quotient its square, so w = sqrt(mu) would be ~1e-10 |sigma|^1/2;
-/// each step divides the contamination by the gap ratio |sigma| / mu_next (~1e-5 here).
+/// each step multiplies the contamination by the ratio |sigma| / |mu_j - sigma| of the other
+/// modes. That is a contraction only where sigma is nearer 0 than every other mode (target 0:
+/// sigma < 0 below every mu; elsewhere all other converged mu at least 10 |sigma| from
+/// sigma, which covers the unconverged ones, all further from sigma): a shift near a nonzero
+/// target would amplify the modes near it, so there the vectors are left as they are.
+#[allow(clippy::too_many_arguments)]
 fn refine_null_vectors(
     mat: &Matrices,
     lu: &Factor<f64>,
+    sigma: f64,
     values: &[c64],
     mu_from: &dyn Fn(c64) -> f64,
     small: f64,
@@ -745,10 +751,13 @@ fn refine_null_vectors(
     xs: &mut [Vec<C64>],
 ) {
     let n = mat.n;
-    let idx: Vec<usize> = (0..values.len())
-        .filter(|&j| mu_from(values[j]).abs() <= small)
-        .collect();
-    if idx.is_empty() {
+    let (idx, rest): (Vec<usize>, Vec<usize>) =
+        (0..values.len()).partition(|&j| mu_from(values[j]).abs() <= small);
+    let gap = rest
+        .iter()
+        .map(|&j| (mu_from(values[j]) - sigma).abs())
+        .fold(f64::INFINITY, f64::min);
+    if idx.is_empty() || !(sigma < 0.0 || gap >= 10.0 * sigma.abs()) {
         return;
     }
     let mut x = Mat::<f64>::from_fn(n, idx.len(), |i, c| xs[idx[c]][i].re);
@@ -1137,7 +1146,7 @@ fn solve_proportional(
                 .collect()
         })
         .collect();
-    refine_null_vectors(mat, &lu, &out.values, &mu_from, 1e-6 * mscale, &null, &mut xs);
+    refine_null_vectors(mat, &lu, sigma, &out.values, &mu_from, 1e-6 * mscale, &null, &mut xs);
     let mut ws = Vec::new();
     let mut owner = Vec::new();
     for (j, &th) in out.values.iter().enumerate() {
