@@ -833,3 +833,57 @@ fn free_simple_cubic_mechanisms_are_zeros_to_rounding() {
     let exact = small.iter().filter(|w| w.norm() == 0.0).count();
     assert_eq!(exact, 12, "the six rigid-body modes, deflated");
 }
+
+/// General damping: mechanisms (free BCC and SC surfaces, the periodic BCC block's H-point
+/// counter-rotations) are defective double roots w = 0 like the rigid-body modes. When the
+/// wanted set reaches w = 0 they are found from the real pencil (K + D, M) and the iteration is
+/// repeated with them deflated: every zero exact, and as many as the dense spectrum has. Before,
+/// they came back scattered to 1e-8..1e-7 (free BCC 3^3 at zeta = 1, target 0.2, nev 6: six
+/// of its 56 zero roots, all scattered, the cluster cut).
+#[test]
+fn mechanisms_with_general_damping_are_deflated_when_the_wanted_set_reaches_zero() {
+    for (lat, cells, boundary, zeta, target, nev) in [
+        (Lattice::bcc(), 2, Boundary::Free, 0.05, 0.0, 40),
+        (Lattice::bcc(), 2, Boundary::Periodic, 0.05, 0.0, 16),
+        (Lattice::sc(), 2, Boundary::Free, 0.05, 0.0, 30),
+        (Lattice::bcc(), 3, Boundary::Free, 1.0, 0.2, 6),
+    ] {
+        let law = ContactLaw::nondimensional(zeta, 1.0, 0.5).unwrap();
+        let model = Model::new(lat, law, 0.4).unwrap();
+        let block = Block::uniform(&model.lattice, [cells; 3], boundary).unwrap();
+        let mat = Matrices::assemble(&block, &model);
+        let case = format!("{:?} {cells} {boundary:?} zeta {zeta} target {target}", model.lattice.kind());
+        let sol = solve_modes(&mat, &options(target, nev, &law, true), |_| {})
+            .unwrap_or_else(|e| panic!("{case}: {e}"));
+        assert!(
+            sol.messages.iter().any(|m| m.contains("mechanisms")),
+            "{case}: {:?}",
+            sol.messages
+        );
+        let dense = dense_roots(&mat).unwrap();
+        let dense_zeros = dense.iter().filter(|(w, _)| w.norm() < 1e-4).count();
+        let zeros: Vec<C64> = sol
+            .modes
+            .iter()
+            .map(|m| m.omega)
+            .filter(|w| w.norm() < 1e-4)
+            .collect();
+        assert_eq!(zeros.len(), dense_zeros, "{case}");
+        assert!(zeros.iter().all(|w| w.norm() == 0.0), "{case}: {zeros:?}");
+        for m in &sol.modes {
+            assert!(m.backward_error <= 1e-11, "{case}: {} {:e}", m.omega, m.backward_error);
+            if m.omega.norm() > 0.0 {
+                let near = dense
+                    .iter()
+                    .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(near <= 1e-9, "{case}: {} off by {near:e}", m.omega);
+            }
+        }
+        assert!(
+            !sol.messages.iter().any(|m| m.contains("may have more members")),
+            "{case}: {:?}",
+            sol.messages
+        );
+    }
+}

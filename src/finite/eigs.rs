@@ -470,7 +470,11 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
 
 /// How many leading Ritz values (sorted by decreasing |theta|) must converge, given their
 /// frequencies: the wanted set, extended over its boundary cluster, plus one guard.
-fn required_count(ws: &[C64], o: &ModeOptions) -> usize {
+/// Leading Ritz values (ws, nearest the target first) that must converge: the wanted set,
+/// extended over the cluster it cuts, and one guard. `zeros` deflated exact roots w = 0 take
+/// part in the final selection: where they and the roots nearer the target than 0 fill the
+/// wanted set, only those nearer ones (and the guard) are needed.
+fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> usize {
     let w0 = C64::new(o.target, 0.0);
     match o.window {
         Some((a, b)) => {
@@ -486,7 +490,21 @@ fn required_count(ws: &[C64], o: &ModeOptions) -> usize {
             last.map_or(1, |l| l + 2)
         }
         None => {
-            let mut p = o.nev.min(ws.len().max(1));
+            let mut nev = o.nev;
+            if zeros > 0 && o.target != 0.0 {
+                let d0 = o.target.abs();
+                let near = ws.iter().take_while(|w| (*w - w0).norm() < d0).count();
+                // the nev nearest overall: the Ritz roots nearer than 0, then the zeros, then
+                // the Ritz roots beyond
+                nev = if near >= o.nev {
+                    o.nev
+                } else if near + zeros >= o.nev {
+                    near.max(1)
+                } else {
+                    o.nev - zeros
+                };
+            }
+            let mut p = nev.min(ws.len().max(1));
             while p < ws.len() && same_cluster(ws[p - 1], ws[p], w0, o) {
                 p += 1;
             }
@@ -569,11 +587,184 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         w_shift = new;
     };
     let s = lambda_from_omega(w_shift);
-    let sc = c64::new(s.re, s.im);
     let factorization = t.elapsed().as_secs_f64();
     log(&format!(
         "factorised Q(s), n = {n}, in {factorization:.2} s"
     ));
+    // the rigid-body modes (K U = D U = 0) are defective double roots w = 0; other such
+    // zero modes (mechanisms: free BCC and SC surfaces, the BCC H-point counter-rotation)
+    // are found only if the first round's wanted set reaches w = 0, by the real symmetric
+    // problem of K + D, and the iteration is repeated with them deflated too
+    let rigid = mat.rigid_modes();
+    let label = rigid_description(&rigid, 0);
+    let mut round_messages = Vec::new();
+    let mut r = iterate_qep(mat, o, &lu, s, &rigid, &label, &mut round_messages, log)?;
+    if r.modes.iter().any(|m| m.omega.norm() != 0.0 && m.omega.norm() <= 1e-5) {
+        let mech = mechanisms(mat, o, &rigid, log)?;
+        if !mech.is_empty() && mech.len() <= MAX_MECHANISMS {
+            let label = rigid_description(&rigid, mech.len());
+            let m = format!(
+                "the wanted modes reach w = 0, where {} mechanisms (K U = D U = 0 beyond the \
+                 rigid-body modes) are defective double roots: the iteration was repeated with \
+                 them deflated",
+                mech.len()
+            );
+            log(&m);
+            messages.push(m);
+            let mut null = rigid.clone();
+            null.extend(mech);
+            let first = r;
+            // the first round's notes (its deflation, its scattered zero cluster) are moot
+            let kept = std::mem::take(&mut round_messages);
+            r = match iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log) {
+                Ok(r) => r,
+                Err(Error::Numerical(e)) => {
+                    // e.g. strongly overdamped blocks, whose slow roots all lie about as far
+                    // from the target as 0 does: keep the first round
+                    let m = format!(
+                        "the iteration with the mechanisms deflated did not converge ({e}); \
+                         the first round's modes are returned, their zero roots scattered by \
+                         about sqrt(eps)"
+                    );
+                    log(&m);
+                    round_messages = kept;
+                    round_messages.push(m);
+                    messages.extend(round_messages);
+                    return Ok(solution(first, w_shift, factorization, messages));
+                }
+                Err(e) => return Err(e),
+            };
+            r.iteration += first.iteration;
+            r.operator += first.operator;
+            r.orthogonalization += first.orthogonalization;
+            r.postprocess += first.postprocess;
+            r.applications += first.applications;
+            r.block_applications += first.block_applications;
+            r.restarts += first.restarts;
+        }
+    }
+    messages.extend(round_messages);
+    Ok(solution(r, w_shift, factorization, messages))
+}
+
+fn solution(r: Round, shift: C64, factorization: f64, messages: Vec<String>) -> ModeSolution {
+    ModeSolution {
+        modes: r.modes,
+        path: ModePath::ShiftInvertQep,
+        shift,
+        timings: Timings {
+            factorization,
+            iteration: r.iteration,
+            operator: r.operator,
+            orthogonalization: r.orthogonalization,
+            postprocess: r.postprocess,
+        },
+        messages,
+        applications: r.applications,
+        block_applications: r.block_applications,
+        restarts: r.restarts,
+        block: r.block,
+        max_dim: r.max_dim,
+    }
+}
+
+/// Most mechanisms deflated (each costs a projection per Krylov vector).
+const MAX_MECHANISMS: usize = 2000;
+
+/// One Krylov round of the general path and its modes.
+struct Round {
+    modes: Vec<FiniteMode>,
+    iteration: f64,
+    operator: f64,
+    orthogonalization: f64,
+    postprocess: f64,
+    applications: usize,
+    block_applications: usize,
+    restarts: usize,
+    block: usize,
+    max_dim: usize,
+}
+
+/// The null vectors of K and D beyond `rigid` (M-orthonormal, M-orthogonal to `rigid`): the
+/// zero modes of the real symmetric pencil (K + D, M), whose zero eigenvalue is semisimple, so
+/// the proportional path's Lanczos finds its whole cluster (and refines it to rounding), where
+/// the QEP's defective double roots would scatter by sqrt(eps). Each is checked in factor form.
+fn mechanisms(
+    mat: &Matrices,
+    o: &ModeOptions,
+    rigid: &[Vec<f64>],
+    log: &mut dyn FnMut(&str),
+) -> Result<Vec<Vec<f64>>> {
+    let n = mat.n;
+    let law = mat.law;
+    let sum = Matrices {
+        k: mat.k.iter().zip(&mat.d).map(|(a, b)| a + b).collect(),
+        d: vec![0.0; mat.d.len()],
+        law: crate::model::ContactLaw {
+            kn: law.kn + law.dn,
+            kt: law.kt + law.dt,
+            dn: 0.0,
+            dt: 0.0,
+        },
+        ..mat.clone()
+    };
+    let so = ModeOptions {
+        target: 0.0,
+        window: None,
+        nev: 2,
+        proportional: Some(0.0),
+        general: false,
+        dense: false,
+        ..o.clone()
+    };
+    let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| log(&format!("(zero modes of K + D) {m}")))?;
+    let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
+        let mut v: Vec<f64> = m.vector.iter().flat_map(|b| b.iter().map(|c| c.re)).collect();
+        let size: f64 = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if size == 0.0 {
+            continue;
+        }
+        let x: Vec<C64> = v.iter().map(|&a| C64::new(a, 0.0)).collect();
+        let (fk, fd) = mat.forms(&x);
+        if fk + fd > 1e-20 * stiff * size * size {
+            continue;
+        }
+        // M-orthonormal against the rigid modes and the ones kept (twice); the pairs of roots
+        // of one mode share a vector, whose second copy drops out here
+        for _ in 0..2 {
+            for t in rigid.iter().chain(out.iter()) {
+                let dot: f64 = (0..n).map(|i| v[i] * t[i] * mat.mass[i]).sum();
+                for i in 0..n {
+                    v[i] -= dot * t[i];
+                }
+            }
+        }
+        let nm: f64 = (0..n).map(|i| v[i] * v[i] * mat.mass[i]).sum::<f64>().sqrt();
+        let mn = mat.mass.iter().fold(f64::INFINITY, |a, &b| a.min(b)).sqrt();
+        if nm > 1e-6 * size * mn {
+            out.push(v.iter().map(|a| a / nm).collect());
+        }
+    }
+    Ok(out)
+}
+
+/// The Krylov iteration of the general path with the null vectors `null` (M-orthonormal
+/// rigid-body modes and mechanisms, described by `label`) deflated.
+#[allow(clippy::too_many_arguments)]
+fn iterate_qep(
+    mat: &Matrices,
+    o: &ModeOptions,
+    lu: &Factor<c64>,
+    s: C64,
+    null: &[Vec<f64>],
+    label: &str,
+    messages: &mut Vec<String>,
+    log: &mut dyn FnMut(&str),
+) -> Result<Round> {
+    let n = mat.n;
+    let sc = c64::new(s.re, s.im);
     let t = Instant::now();
     // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
     // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
@@ -584,15 +775,13 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // where the defective roots would come back scattered by sqrt(eps)), and join the Ritz
     // values in the final selection.
     let at_zero = o.target == 0.0 && o.window.is_none();
-    let null = mat.rigid_modes();
     let deflated_opts;
     let o = if null.is_empty() || !at_zero {
         o
     } else {
         let m = format!(
-            "target 0: {} (w = 0, double roots, K U = D U = 0) deflated from the iteration and \
-             reported exactly",
-            rigid_description(&null)
+            "target 0: {label} (w = 0, double roots, K U = D U = 0) deflated from the iteration \
+             and reported exactly"
         );
         log(&m);
         messages.push(m);
@@ -646,7 +835,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     col[i + n] = u[(i, j)] + sc * xi;
                 }
                 // stay in the complement of the deflated null space (rounding drift)
-                for t in &null {
+                for t in null {
                     for h in [0, n] {
                         let mut c = c64::new(0.0, 0.0);
                         for i in 0..n {
@@ -667,7 +856,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     };
     let required = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
-        required_count(&ws, o)
+        required_count(&ws, o, if at_zero { 0 } else { 2 * null.len() })
     };
     let at_risk = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
@@ -706,22 +895,16 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
     let owner: Vec<usize> = (0..ws.len()).collect();
-    let modes = finish_modes(mat, o, &null, at_zero, &ws, &xs, &owner, &mut messages, log);
+    let modes = finish_modes(mat, o, null, label, at_zero, &ws, &xs, &owner, messages, log);
     if out.max_dim < 2 * n {
-        cluster_warning(&modes, out.block, out.verified, &mut messages, log);
+        cluster_warning(&modes, out.block, out.verified, !null.is_empty(), messages, log);
     }
-    Ok(ModeSolution {
+    Ok(Round {
         modes,
-        path: ModePath::ShiftInvertQep,
-        shift: w_shift,
-        timings: Timings {
-            factorization,
-            iteration,
-            operator: op_time.get(),
-            orthogonalization: out.orthogonalization,
-            postprocess: t.elapsed().as_secs_f64(),
-        },
-        messages,
+        iteration,
+        operator: op_time.get(),
+        orthogonalization: out.orthogonalization,
+        postprocess: t.elapsed().as_secs_f64(),
         applications: out.applications,
         block_applications: out.block_applications,
         restarts: out.restarts,
@@ -808,6 +991,7 @@ fn finish_modes(
     mat: &Matrices,
     o: &ModeOptions,
     null: &[Vec<f64>],
+    label: &str,
     at_zero: bool,
     ws: &[C64],
     xs: &[Vec<C64>],
@@ -837,9 +1021,8 @@ fn finish_modes(
         let sel = select(&ws_all, o);
         if sel.iter().any(|&(i, _)| i < nz) {
             let m = format!(
-                "{} (w = 0, double roots, K U = D U = 0) are among the wanted modes: deflated \
-                 from the iteration and reported exactly",
-                rigid_description(null)
+                "{label} (w = 0, double roots, K U = D U = 0) are among the wanted modes: \
+                 deflated from the iteration and reported exactly"
             );
             log(&m);
             messages.push(m);
@@ -866,30 +1049,43 @@ fn finish_modes(
     modes
 }
 
-/// "3 rigid translations and 3 rigid rotations" for the deflated rigid-body modes
-/// ([`Matrices::rigid_modes`]: translations have no rotation component).
-fn rigid_description(null: &[Vec<f64>]) -> String {
-    let nt = null
+/// "3 rigid translations, 3 rigid rotations and 16 mechanisms" for the deflated null vectors
+/// ([`Matrices::rigid_modes`], whose translations have no rotation component, then
+/// `mechanisms` more).
+fn rigid_description(rigid: &[Vec<f64>], mechanisms: usize) -> String {
+    let nt = rigid
         .iter()
         .filter(|v| v.iter().enumerate().all(|(i, &a)| i % 6 < 3 || a == 0.0))
         .count();
-    let nr = null.len() - nt;
-    match (nt, nr) {
-        (_, 0) => format!("{nt} rigid translations"),
-        (0, _) => format!("{nr} rigid rotations"),
-        _ => format!("{nt} rigid translations and {nr} rigid rotations"),
+    let nr = rigid.len() - nt;
+    let parts: Vec<String> = [
+        (nt, "rigid translations"),
+        (nr, "rigid rotations"),
+        (mechanisms, "mechanisms"),
+    ]
+    .iter()
+    .filter(|(c, _)| *c > 0)
+    .map(|(c, w)| format!("{c} {w}"))
+    .collect();
+    match parts.len() {
+        0 => "no rigid-body modes".to_string(),
+        1 => parts[0].clone(),
+        k => format!("{} and {}", parts[..k - 1].join(", "), parts[k - 1]),
     }
 }
 
+/// Warns when a returned cluster is as large as the block. `deflated`: the exact zeros are the
+/// deflated null vectors, complete by construction, and are not counted.
 fn cluster_warning(
     modes: &[FiniteMode],
     block: usize,
     verified: bool,
+    deflated: bool,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
 ) {
     let mut counts = std::collections::HashMap::new();
-    for m in modes {
+    for m in modes.iter().filter(|m| !(deflated && m.omega.norm() == 0.0)) {
         *counts.entry(m.cluster).or_insert(0usize) += 1;
     }
     if let Some((_, &c)) = counts.iter().max_by_key(|(_, &c)| c) {
@@ -1012,7 +1208,7 @@ fn solve_proportional(
         let m = format!(
             "target 0: {} (w = 0, double roots, K U = 0) deflated from the iteration and \
              reported exactly",
-            rigid_description(&null)
+            rigid_description(&null, 0)
         );
         log(&m);
         messages.push(m);
@@ -1164,9 +1360,10 @@ fn solve_proportional(
             owner.push(j);
         }
     }
-    let modes = finish_modes(mat, o, &null, at_zero, &ws, &xs, &owner, &mut messages, log);
+    let label = rigid_description(&null, 0);
+    let modes = finish_modes(mat, o, &null, &label, at_zero, &ws, &xs, &owner, &mut messages, log);
     if out.max_dim < n {
-        cluster_warning(&modes, out.block, out.verified, &mut messages, log);
+        cluster_warning(&modes, out.block, out.verified, !null.is_empty(), &mut messages, log);
     }
     Ok(ModeSolution {
         modes,
