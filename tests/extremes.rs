@@ -887,3 +887,35 @@ fn mechanisms_with_general_damping_are_deflated_when_the_wanted_set_reaches_zero
         );
     }
 }
+
+/// Zero tangential stiffness and damping (rK = rD = 0, zeta = 0): every rotation is free (96
+/// zero modes on FCC 2^3) and the translations form flat bands (a 32-fold cluster at
+/// w = sqrt 2), so the block Krylov space is nearly exhausted after a few steps. The new
+/// blocks then cancel to rounding noise; normalised without another Gram-Schmidt pass they
+/// lost orthogonality (1e-3 after the first restart) and, at --max-dim 150, the proportional
+/// path returned twelve wrong roots with backward errors of 1e-2 and no warning. With --general
+/// the defective zero cluster kept the guard from converging (an error after 300 restarts);
+/// the 96 rotations are now found as mechanisms and deflated, and the iteration repeated.
+#[test]
+fn a_nearly_exhausted_krylov_space_stays_orthonormal_at_zero_tangential_stiffness() {
+    let law = ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&model.lattice, [2, 2, 2], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    for (general, max_dim) in [(false, 150), (false, 120), (false, 170), (true, 150)] {
+        let o = ModeOptions {
+            max_dim: Some(max_dim),
+            ..options(1.0, 12, &law, general)
+        };
+        let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+        let case = format!("general {general}, max_dim {max_dim}");
+        assert_eq!(sol.modes.len(), 32, "{case}");
+        for m in &sol.modes {
+            assert!(m.backward_error <= 1e-12, "{case}: {} {:e}", m.omega, m.backward_error);
+            assert!((m.omega.re - 2f64.sqrt()).abs() <= 1e-12, "{case}: {}", m.omega);
+        }
+        let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(1.0)).unwrap();
+        assert!(v.missing.is_empty(), "{case}: {:?}", v.missing);
+        assert!(v.max_rel_error <= 1e-12, "{case}: {}", v.max_rel_error);
+    }
+}

@@ -598,7 +598,34 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     let rigid = mat.rigid_modes();
     let label = rigid_description(&rigid, 0);
     let mut round_messages = Vec::new();
-    let mut r = iterate_qep(mat, o, &lu, s, &rigid, &label, &mut round_messages, log)?;
+    let mut r = match iterate_qep(mat, o, &lu, s, &rigid, &label, &mut round_messages, log) {
+        Ok(r) => r,
+        Err(Error::Numerical(e)) => {
+            // a wanted set that ends just short of w = 0 needs its guard to converge, and a
+            // defective zero cluster never gets there (FCC 2^3 at rK = rD = 0, zeta = 0,
+            // --general: 96 free rotations): with the mechanisms deflated it can
+            let mech = mechanisms(mat, o, &rigid, log)?;
+            if mech.is_empty() || mech.len() > MAX_MECHANISMS {
+                return Err(Error::Numerical(e));
+            }
+            let m = format!(
+                "the iteration did not converge ({e}); {} mechanisms (K U = D U = 0 beyond the \
+                 rigid-body modes, defective double roots w = 0) were found and deflated, and \
+                 the iteration repeated",
+                mech.len()
+            );
+            log(&m);
+            messages.push(m);
+            let mut null = rigid.clone();
+            null.extend(mech.iter().cloned());
+            let label = rigid_description(&rigid, mech.len());
+            round_messages.clear();
+            let r = iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log)?;
+            messages.extend(round_messages);
+            return Ok(solution(r, w_shift, factorization, messages));
+        }
+        Err(e) => return Err(e),
+    };
     if r.modes.iter().any(|m| m.omega.norm() != 0.0 && m.omega.norm() <= 1e-5) {
         let mech = mechanisms(mat, o, &rigid, log)?;
         if !mech.is_empty() && mech.len() <= MAX_MECHANISMS {

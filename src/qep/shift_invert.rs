@@ -417,7 +417,31 @@ pub fn block_krylov_schur(
                 w
             };
             let tp = std::time::Instant::now();
-            let (q, r) = orthonormalize(vv, w, &scale[..add], &mut rng, opts.real_start);
+            let (mut q, mut r) = orthonormalize(vv, w, &scale[..add], &mut rng, opts.real_start);
+            if full.is_none() {
+                // a column that cancelled to a tiny remainder (the Krylov space nearly
+                // exhausted: a few distinct eigenvalues of high multiplicity) is normalised
+                // by its small R_jj, which multiplies the projection's rounding along V by
+                // scale / R_jj: one more Gram-Schmidt pass and QR restore orthogonality, with
+                // W = V (c + C2 R) + Q2 (R2 R) keeping the Krylov relation exact (FCC 2^3 at
+                // rK = 0: orthogonality fell to 1e-3 at the first restart and the Ritz
+                // values became garbage)
+                let severe = (0..add).any(|j| {
+                    let d = r[(j, j)].norm();
+                    d > 0.0 && d < 1e-3 * scale[j]
+                });
+                if severe {
+                    let mut q2 = q.clone();
+                    let c2 = project_out(vv, &mut q2);
+                    let ones = vec![1.0; add];
+                    let (q3, r2) = orthonormalize(vv, q2, &ones, &mut rng, opts.real_start);
+                    let extra = &c2 * &r;
+                    let mut hc = h.as_mut().submatrix_mut(0, k, nv, bb);
+                    hc += &extra;
+                    r = &r2 * &r;
+                    q = q3;
+                }
+            }
             prof[1] += tp.elapsed().as_secs_f64();
             v.as_mut().subcols_mut(nv, add).copy_from(&q);
             match full {
