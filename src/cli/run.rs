@@ -456,31 +456,32 @@ fn modes_figure(
         Some(s) => (s.omega(1.0) / (2.0 * PI), s.omega(1.0)),
         None => (1.0, 1.0),
     };
-    let cloud = |label: &str, ws: &[C64], color: &str| Series {
+    let cloud = |label: &str, ws: &[C64], color: &str, style: Style| Series {
         label: label.into(),
         x: ws.iter().map(|w| w.re * sx).collect(),
         y: ws.iter().map(|w| w.im * sy).collect(),
-        style: Style::Markers,
+        style,
         color: Some(color.into()),
         alpha: None,
         label_at_end: false,
     };
     let finite: Vec<C64> = sol.modes.iter().map(|m| m.omega).collect();
-    let mut series = vec![cloud("finite block", &finite, "#1f77b4")];
+    let mut series = vec![cloud("finite block", &finite, "#1f77b4", Style::Markers)];
     if let Some(v) = val {
         let matched: Vec<C64> = v
             .modes
             .iter()
             .map(|m| C64::new(m.bloch_omega[0], m.bloch_omega[1]))
             .collect();
-        series.push(cloud("matched Bloch roots", &matched, "#ff7f0e"));
+        // open rings around the finite markers: both stay visible where they agree
+        series.push(cloud("matched Bloch roots", &matched, "#ff7f0e", Style::Rings));
         if !v.missing.is_empty() {
             let miss: Vec<C64> = v
                 .missing
                 .iter()
                 .map(|m| C64::new(m.omega[0], m.omega[1]))
                 .collect();
-            series.push(cloud("missing Bloch roots", &miss, "#d62728"));
+            series.push(cloud("missing Bloch roots", &miss, "#d62728", Style::Markers));
         }
     }
     let (xl, yl) = match s {

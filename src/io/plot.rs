@@ -12,6 +12,9 @@ pub enum Style {
     Markers,
     LineMarkers,
     Dashed,
+    /// Open circles, larger than the markers: drawn over a marker cloud, both stay visible
+    /// (finite modes with their matched Bloch roots).
+    Rings,
 }
 
 /// One curve or cloud.
@@ -94,6 +97,9 @@ mod svg {
     pub(super) const END_LINE_H: f64 = 13.0;
     const LINE_W: f64 = 1.8;
     const MARKER_R: f64 = 2.6;
+    /// Radius and stroke of [`Style::Rings`]: around a marker, with a gap.
+    const RING_R: f64 = 4.6;
+    const RING_W: f64 = 1.3;
     const TEXT_COLOR: &str = "#222222";
     const TICK_COLOR: &str = "#444444";
     const GRID_MAJOR: &str = "#e3e3e3";
@@ -755,7 +761,7 @@ mod svg {
     }
 
     fn has_markers(s: &Series) -> bool {
-        matches!(s.style, Style::Markers | Style::LineMarkers)
+        matches!(s.style, Style::Markers | Style::LineMarkers | Style::Rings)
     }
 
     fn points_attr(pts: &[(f64, f64)]) -> String {
@@ -1035,7 +1041,24 @@ mod svg {
                 out.push_str("</g>\n");
             }
             let marks = &drawn.marks[i];
-            if !marks.is_empty() {
+            if !marks.is_empty() && s.style == Style::Rings {
+                let _ = writeln!(
+                    out,
+                    "<g fill=\"none\" stroke=\"{c}\" stroke-width=\"{}\">",
+                    num(RING_W)
+                );
+                for &(x, y, a) in marks {
+                    let _ = writeln!(
+                        out,
+                        "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" stroke-opacity=\"{}\"/>",
+                        num(x),
+                        num(y),
+                        num(RING_R),
+                        num(a.clamp(0.01, 1.0))
+                    );
+                }
+                out.push_str("</g>\n");
+            } else if !marks.is_empty() {
                 let _ = writeln!(out, "<g fill=\"{c}\" stroke=\"none\">");
                 for &(x, y, a) in marks {
                     if a < 1.0 {
@@ -1236,13 +1259,24 @@ mod svg {
                         } else {
                             sx + LEG_SWATCH * (k as f64 + 0.5) / 3.0
                         };
-                        let _ = writeln!(
-                            out,
-                            "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"{c}\"/>",
-                            num(mx),
-                            num(cy),
-                            num(MARKER_R + 0.4)
-                        );
+                        let _ = if s.style == Style::Rings {
+                            writeln!(
+                                out,
+                                "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"{}\"/>",
+                                num(mx),
+                                num(cy),
+                                num(RING_R),
+                                num(RING_W)
+                            )
+                        } else {
+                            writeln!(
+                                out,
+                                "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"{c}\"/>",
+                                num(mx),
+                                num(cy),
+                                num(MARKER_R + 0.4)
+                            )
+                        };
                     }
                 }
                 let _ = writeln!(
@@ -1732,6 +1766,40 @@ mod tests {
         .to_svg();
         assert!(svg.contains("<clipPath id=\"gw-clip-0\">"));
         assert!(svg.contains("clip-path=\"url(#gw-clip-0)\""));
+    }
+
+    #[test]
+    fn rings_are_open_circles_larger_than_markers_at_the_same_points() {
+        let pts = vec![1.0, 2.0, 3.0];
+        let dots = Series {
+            label: "dots".into(),
+            x: pts.clone(),
+            y: pts.clone(),
+            style: Style::Markers,
+            ..Default::default()
+        };
+        let rings = Series {
+            label: "rings".into(),
+            style: Style::Rings,
+            ..dots.clone()
+        };
+        let ax = Axes {
+            series: vec![dots, rings],
+            ..Default::default()
+        };
+        let svg = Figure::new("", 1, 1, vec![ax]).to_svg();
+        let c = tags(&svg, "circle");
+        // 3 dots + 3 rings, legend: 3 dots + 1 ring
+        assert_eq!(c.len(), 10);
+        let open: Vec<&&str> = c.iter().filter(|t| t.contains("fill=\"none\"")).collect();
+        assert_eq!(open.len(), 1, "legend ring");
+        assert!(svg.contains("<g fill=\"none\" stroke="));
+        let (r_dot, r_ring) = (attr(c[0], "r"), attr(c[3], "r"));
+        assert!(r_ring > r_dot + 1.0, "{r_dot} {r_ring}");
+        for k in 0..3 {
+            assert_eq!(attr(c[k], "cx"), attr(c[k + 3], "cx"));
+            assert_eq!(attr(c[k], "cy"), attr(c[k + 3], "cy"));
+        }
     }
 
     #[test]
