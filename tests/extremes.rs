@@ -919,3 +919,35 @@ fn a_nearly_exhausted_krylov_space_stays_orthonormal_at_zero_tangential_stiffnes
         assert!(v.max_rel_error <= 1e-12, "{case}: {}", v.max_rel_error);
     }
 }
+
+/// At a loose tolerance the Ritz values of a degenerate cluster agree only to about the
+/// tolerance, so grouping them at the fixed relative 1e-8 cut the cluster: FCC 4^3 at tol 1e-4,
+/// nev 20 returned 20 modes, 8 of a 12-fold cluster missing. Clusters are grouped at 10 tol
+/// now, and the whole set (two 12-fold clusters) comes back.
+#[test]
+fn loose_tolerance_still_returns_whole_clusters() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let (model, block, mat) = periodic(law, 4);
+    let o = ModeOptions {
+        tol: 1e-4,
+        block: Some(48),
+        max_dim: Some(192),
+        ..options(1.0, 20, &law, true)
+    };
+    let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+    assert_eq!(sol.modes.len(), 24);
+    let exact = bloch_roots_of_block(&model, &block);
+    let w0 = C64::new(1.0, 0.0);
+    let mut d: Vec<f64> = exact.iter().map(|w| (w - w0).norm()).collect();
+    d.sort_by(f64::total_cmp);
+    // the 24 nearest Bloch roots are the two 12-fold clusters, and the next is further away
+    assert!(d[23] < 0.999 * d[24], "{} {}", d[23], d[24]);
+    for m in &sol.modes {
+        assert!((m.omega - w0).norm() <= d[23] * (1.0 + 1e-5), "{}", m.omega);
+        let near = exact
+            .iter()
+            .map(|w| (w - m.omega).norm() / w.norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(near <= 1e-5, "{} off by {near:e}", m.omega);
+    }
+}

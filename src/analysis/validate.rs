@@ -151,6 +151,15 @@ pub fn validate_periodic(
     let mut used = vec![false; projected.len()];
     let mut missing = Vec::new();
     let mut required = 0;
+    // a root counts as found within 1e-8 relative, or within 100 times the solution's worst
+    // backward error where the solver ran at a looser tolerance (its modes are then only that
+    // accurate, and this is a test of completeness; accuracy is max_rel_error's)
+    let accuracy = sol
+        .modes
+        .iter()
+        .map(|m| m.backward_error)
+        .fold(0.0, f64::max);
+    let rel_tol = 1e-8f64.max(100.0 * accuracy);
     for (ki, rs) in roots.iter().enumerate() {
         for &(w, b) in rs {
             if !inside(w) {
@@ -158,7 +167,7 @@ pub fn validate_periodic(
             }
             required += 1;
             // exact zeros (free modes) within 1e-12, as in the Bloch solver
-            let tol = 1e-8 * w.norm() + 1e-12;
+            let tol = rel_tol * w.norm() + 1e-12;
             let hit = projected
                 .iter()
                 .enumerate()

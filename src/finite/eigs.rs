@@ -411,6 +411,19 @@ pub fn solve_modes(
         }
         return solve_dense(mat, o);
     }
+    // Ritz values of a degenerate cluster agree only to about the tolerance: grouping them
+    // at the fixed 1e-8 would cut clusters at a loose tolerance (FCC 4^3, tol 1e-4, nev 20:
+    // 12 members of a 12-fold cluster missing), so clusters are grouped at 10 tol or wider
+    let grouped;
+    let o = if 10.0 * o.tol > o.cluster_tol {
+        grouped = ModeOptions {
+            cluster_tol: 10.0 * o.tol,
+            ..o.clone()
+        };
+        &grouped
+    } else {
+        o
+    };
     let mut sol = match o.proportional {
         Some(c) if !o.general => solve_proportional(mat, o, c, &mut log),
         _ => solve_qep(mat, o, &mut log),
@@ -424,8 +437,8 @@ pub fn solve_modes(
     }
     if o.tol > 1e-6 {
         let m = format!(
-            "tol = {:.0e} is loose: modes are accurate to about tol^2, but members of degenerate clusters can be missed; use tol <= 1e-6 where completeness matters",
-            o.tol
+            "tol = {:.0e} is loose: modes are accurate to about tol^2 (Hermitian) or tol (general damping), and values within {:.0e} (relative) of each other are grouped as one cluster and returned together",
+            o.tol, o.cluster_tol
         );
         log(&m);
         sol.messages.push(m);
