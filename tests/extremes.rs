@@ -951,3 +951,28 @@ fn loose_tolerance_still_returns_whole_clusters() {
         assert!(near <= 1e-5, "{} off by {near:e}", m.omega);
     }
 }
+
+/// A window over most of the spectrum is slow for restarted Krylov iterations (FCC 3^3,
+/// window 0:100: 261 s); the solver says so as soon as the wanted set turns out wide, and
+/// still returns every root in the window, exactly.
+#[test]
+fn a_wide_window_is_complete_and_says_it_is_slow() {
+    let law = ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+    let (model, block, mat) = periodic(law, 2);
+    let o = ModeOptions {
+        window: Some((0.0, 100.0)),
+        ..options(1.0, 20, &law, true)
+    };
+    let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+    assert!(
+        sol.messages.iter().any(|m| m.contains("--dense")),
+        "{:?}",
+        sol.messages
+    );
+    // every root with Re w >= 0: (384 - 6) / 2 underdamped ones and the six exact zeros
+    assert_eq!(sol.modes.len(), 195);
+    assert_eq!(sol.modes.iter().filter(|m| m.omega.norm() == 0.0).count(), 6);
+    let v = validate_periodic(&model, &block, &mat, &sol, Searched::Window(0.0, 100.0)).unwrap();
+    assert!(v.missing.is_empty(), "{}", v.missing.len());
+    assert!(v.max_rel_error <= 1e-10, "{}", v.max_rel_error);
+}

@@ -483,6 +483,22 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
 
 /// How many leading Ritz values (sorted by decreasing |theta|) must converge, given their
 /// frequencies: the wanted set, extended over its boundary cluster, plus one guard.
+/// Wanted roots above which a set counts as wide for a block of n DOF (2n roots).
+fn wide_set(n: usize) -> usize {
+    100.max(n / 4)
+}
+
+/// The note for a wide wanted set: restarted Krylov iterations are slow for it.
+fn wide_note(n: usize, wanted: usize) -> String {
+    format!(
+        "the wanted set holds at least {wanted} of the block's {} roots: restarted Krylov \
+         iterations are slow for so wide a set (FCC 3^3 periodic, window 0:100: 261 s); narrow \
+         the window, or on a small block use --dense, which computes every root at once (1.4 s \
+         there) but with less accurate vectors inside degenerate clusters",
+        2 * n
+    )
+}
+
 /// Leading Ritz values (ws, nearest the target first) that must converge: the wanted set,
 /// extended over the cluster it cuts, and one guard. `zeros` deflated exact roots w = 0 take
 /// part in the final selection: where they and the roots nearer the target than 0 fill the
@@ -903,6 +919,7 @@ fn iterate_qep(
         largest_cluster(&ws, o) >= b
     };
     let mut last = Instant::now();
+    let mut wide = false;
     let out = block_krylov_schur(
         2 * n,
         op,
@@ -910,6 +927,12 @@ fn iterate_qep(
         at_risk,
         &kopts,
         |p: &KrylovProgress| {
+            if !wide && p.wanted > wide_set(n) {
+                let m = wide_note(n, p.wanted);
+                log(&m);
+                wide = true;
+                messages.push(m);
+            }
             if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
                 log(&format!(
                     "restart {}: {}/{} converged, {} applications, subspace {}",
@@ -1364,7 +1387,15 @@ fn solve_proportional(
         largest_cluster(&mus, o) >= b
     };
     let mut last = Instant::now();
+    let mut wide = false;
     let out = block_krylov_schur(n, op, required, at_risk, &kopts, |p: &KrylovProgress| {
+        // each wanted mu carries two roots
+        if !wide && 2 * p.wanted > wide_set(n) {
+            let m = wide_note(n, 2 * p.wanted);
+            log(&m);
+            wide = true;
+            messages.push(m);
+        }
         if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
             log(&format!(
                 "restart {}: {}/{} converged, {} applications, subspace {}",
