@@ -407,3 +407,26 @@ fn bloch_point_vtk_needs_no_finite_block() {
         .any(|v| v["what"] == "finite block"));
     assert_eq!(s["vtk"]["files"], 14);
 }
+
+/// The solver's notes (here: a target of 0 shifted off the singular K, the deflated zero
+/// modes) reach the report; before, `run` kept them only in summary.json, so a cluster warning
+/// could go unseen.
+#[test]
+fn solver_notes_are_in_the_report() {
+    let d = scratch("notes");
+    let text = "[model]\nlattice = \"bcc\"\n[model.contact]\nzeta = 0.1\nrk = 0.5\nrd = 2\n\
+                [block]\ncells = [3, 2, 2]\nboundary = [\"free\", \"periodic\", \"free\"]\n\
+                [modes]\ntarget = 0\nnev = 30\n";
+    let scene = write_scene(&d, "notes.toml", text);
+    let (code, _, err) = run_scene(&scene, &d.join("out"));
+    assert_eq!(code, 0, "{err}");
+    let report = std::fs::read_to_string(d.join("out/notes/report.txt")).unwrap();
+    assert!(report.contains("  note: target 0: K is singular"), "{report}");
+    assert!(
+        report.contains("3 rigid translations, 1 rigid rotation and 7 mechanisms"),
+        "{report}"
+    );
+    let s = summary(&d.join("out/notes"));
+    let zeros = s["modes"]["messages"].as_array().unwrap().len();
+    assert_eq!(report.matches("  note: ").count(), zeros);
+}

@@ -1198,6 +1198,13 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
             mo["seconds"].as_f64().unwrap_or(0.0),
             mo["solver"].as_str().unwrap_or("")
         ));
+        // the solver's notes (shifted targets, deflated zero modes, cluster warnings): a
+        // warning that a cluster may be incomplete must reach the reader
+        for m in mo["messages"].as_array().into_iter().flatten() {
+            if let Some(m) = m.as_str() {
+                r.push_str(&format!("  note: {m}\n"));
+            }
+        }
     }
     if !s["validate"].is_null() {
         let v = &s["validate"];

@@ -1122,13 +1122,13 @@ fn rigid_description(rigid: &[Vec<f64>], mechanisms: usize) -> String {
         .count();
     let nr = rigid.len() - nt;
     let parts: Vec<String> = [
-        (nt, "rigid translations"),
-        (nr, "rigid rotations"),
-        (mechanisms, "mechanisms"),
+        (nt, "rigid translation"),
+        (nr, "rigid rotation"),
+        (mechanisms, "mechanism"),
     ]
     .iter()
     .filter(|(c, _)| *c > 0)
-    .map(|(c, w)| format!("{c} {w}"))
+    .map(|(c, w)| format!("{c} {w}{}", if *c == 1 { "" } else { "s" }))
     .collect();
     match parts.len() {
         0 => "no rigid-body modes".to_string(),
