@@ -421,7 +421,10 @@ fn solver_notes_are_in_the_report() {
     let (code, _, err) = run_scene(&scene, &d.join("out"));
     assert_eq!(code, 0, "{err}");
     let report = std::fs::read_to_string(d.join("out/notes/report.txt")).unwrap();
-    assert!(report.contains("  note: target 0: K is singular"), "{report}");
+    assert!(
+        report.contains("  note: target 0: K is singular"),
+        "{report}"
+    );
     assert!(
         report.contains("3 rigid translations, 1 rigid rotation and 7 mechanisms"),
         "{report}"

@@ -763,6 +763,43 @@ fn validates_at_target_zero(
     worst_be
 }
 
+/// The modes near w = 0 are all exact zeros, as many as the dense spectrum has near 0, and
+/// every other mode is on a dense root (1e-9) with a backward error of at most `eta`.
+/// Returns the number of zeros.
+fn zeros_exact_and_rest_on_dense(
+    mat: &Matrices,
+    sol: &ModeSolution,
+    eta: f64,
+    case: &str,
+) -> usize {
+    let dense = dense_roots(mat).unwrap();
+    let dense_zeros = dense.iter().filter(|(w, _)| w.norm() < 1e-4).count();
+    let zeros: Vec<C64> = sol
+        .modes
+        .iter()
+        .map(|m| m.omega)
+        .filter(|w| w.norm() < 1e-4)
+        .collect();
+    assert_eq!(zeros.len(), dense_zeros, "{case}: {zeros:?}");
+    assert!(zeros.iter().all(|w| w.norm() == 0.0), "{case}: {zeros:?}");
+    for m in &sol.modes {
+        assert!(
+            m.backward_error <= eta,
+            "{case}: {} {:e}",
+            m.omega,
+            m.backward_error
+        );
+        if m.omega.norm() > 0.0 {
+            let near = dense
+                .iter()
+                .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(near <= 1e-9, "{case}: {} off by {near:e}", m.omega);
+        }
+    }
+    zeros.len()
+}
+
 /// Free blocks: the three rigid rotations are, like the translations, defective double roots
 /// w = 0 (K U = D U = 0). Before they were deflated they came back scattered to +-1e-8 on
 /// both paths (on the proportional one some as imaginary pairs, from a negative rounded mu),
@@ -771,8 +808,16 @@ fn validates_at_target_zero(
 #[test]
 fn free_block_rigid_rotations_are_exact_zeros_on_both_paths() {
     for (law, general, nev) in [
-        (ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(), true, 16),
-        (ContactLaw::nondimensional(0.0, 1.0, 1.0).unwrap(), false, 14),
+        (
+            ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
+            true,
+            16,
+        ),
+        (
+            ContactLaw::nondimensional(0.0, 1.0, 1.0).unwrap(),
+            false,
+            14,
+        ),
     ] {
         let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
         let block = Block::uniform(&model.lattice, [2, 2, 2], Boundary::Free).unwrap();
@@ -786,28 +831,8 @@ fn free_block_rigid_rotations_are_exact_zeros_on_both_paths() {
             "{:?}",
             sol.messages
         );
-        let dense = dense_roots(&mat).unwrap();
-        let dense_zeros = dense.iter().filter(|(w, _)| w.norm() < 1e-4).count();
-        assert_eq!(dense_zeros, 12);
-        let zeros: Vec<C64> = sol
-            .modes
-            .iter()
-            .map(|m| m.omega)
-            .filter(|w| w.norm() < 1e-4)
-            .collect();
-        assert_eq!(zeros.len(), dense_zeros, "{:?}: {zeros:?}", sol.path);
-        assert!(zeros.iter().all(|w| w.norm() == 0.0), "{zeros:?}");
-        for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-4) {
-            let near = dense
-                .iter()
-                .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
-                .fold(f64::INFINITY, f64::min);
-            assert!(near <= 1e-9, "{:?}: {} off by {near:e}", sol.path, m.omega);
-            assert!(m.backward_error <= 1e-12, "{:?}: {:e}", sol.path, m.backward_error);
-        }
-        for m in &sol.modes {
-            assert!(m.backward_error <= 1e-12, "{:e}", m.backward_error);
-        }
+        let zeros = zeros_exact_and_rest_on_dense(&mat, &sol, 1e-12, &format!("{:?}", sol.path));
+        assert_eq!(zeros, 12);
     }
 }
 
@@ -852,7 +877,10 @@ fn mechanisms_with_general_damping_are_deflated_when_the_wanted_set_reaches_zero
         let model = Model::new(lat, law, 0.4).unwrap();
         let block = Block::uniform(&model.lattice, [cells; 3], boundary).unwrap();
         let mat = Matrices::assemble(&block, &model);
-        let case = format!("{:?} {cells} {boundary:?} zeta {zeta} target {target}", model.lattice.kind());
+        let case = format!(
+            "{:?} {cells} {boundary:?} zeta {zeta} target {target}",
+            model.lattice.kind()
+        );
         let sol = solve_modes(&mat, &options(target, nev, &law, true), |_| {})
             .unwrap_or_else(|e| panic!("{case}: {e}"));
         assert!(
@@ -860,28 +888,11 @@ fn mechanisms_with_general_damping_are_deflated_when_the_wanted_set_reaches_zero
             "{case}: {:?}",
             sol.messages
         );
-        let dense = dense_roots(&mat).unwrap();
-        let dense_zeros = dense.iter().filter(|(w, _)| w.norm() < 1e-4).count();
-        let zeros: Vec<C64> = sol
-            .modes
-            .iter()
-            .map(|m| m.omega)
-            .filter(|w| w.norm() < 1e-4)
-            .collect();
-        assert_eq!(zeros.len(), dense_zeros, "{case}");
-        assert!(zeros.iter().all(|w| w.norm() == 0.0), "{case}: {zeros:?}");
-        for m in &sol.modes {
-            assert!(m.backward_error <= 1e-11, "{case}: {} {:e}", m.omega, m.backward_error);
-            if m.omega.norm() > 0.0 {
-                let near = dense
-                    .iter()
-                    .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
-                    .fold(f64::INFINITY, f64::min);
-                assert!(near <= 1e-9, "{case}: {} off by {near:e}", m.omega);
-            }
-        }
+        zeros_exact_and_rest_on_dense(&mat, &sol, 1e-11, &case);
         assert!(
-            !sol.messages.iter().any(|m| m.contains("may have more members")),
+            !sol.messages
+                .iter()
+                .any(|m| m.contains("may have more members")),
             "{case}: {:?}",
             sol.messages
         );
@@ -911,8 +922,17 @@ fn a_nearly_exhausted_krylov_space_stays_orthonormal_at_zero_tangential_stiffnes
         let case = format!("general {general}, max_dim {max_dim}");
         assert_eq!(sol.modes.len(), 32, "{case}");
         for m in &sol.modes {
-            assert!(m.backward_error <= 1e-12, "{case}: {} {:e}", m.omega, m.backward_error);
-            assert!((m.omega.re - 2f64.sqrt()).abs() <= 1e-12, "{case}: {}", m.omega);
+            assert!(
+                m.backward_error <= 1e-12,
+                "{case}: {} {:e}",
+                m.omega,
+                m.backward_error
+            );
+            assert!(
+                (m.omega.re - 2f64.sqrt()).abs() <= 1e-12,
+                "{case}: {}",
+                m.omega
+            );
         }
         let v = validate_periodic(&model, &block, &mat, &sol, Searched::Target(1.0)).unwrap();
         assert!(v.missing.is_empty(), "{case}: {:?}", v.missing);
@@ -971,7 +991,10 @@ fn a_wide_window_is_complete_and_says_it_is_slow() {
     );
     // every root with Re w >= 0: (384 - 6) / 2 underdamped ones and the six exact zeros
     assert_eq!(sol.modes.len(), 195);
-    assert_eq!(sol.modes.iter().filter(|m| m.omega.norm() == 0.0).count(), 6);
+    assert_eq!(
+        sol.modes.iter().filter(|m| m.omega.norm() == 0.0).count(),
+        6
+    );
     let v = validate_periodic(&model, &block, &mat, &sol, Searched::Window(0.0, 100.0)).unwrap();
     assert!(v.missing.is_empty(), "{}", v.missing.len());
     assert!(v.max_rel_error <= 1e-10, "{}", v.max_rel_error);

@@ -299,7 +299,13 @@ fn factor_forms_are_the_quadratic_forms_of_k_and_d() {
 fn rigid_modes_are_exact_null_vectors_of_k_and_d() {
     use Boundary::{Free as F, Periodic as P};
     for l in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
-        for (bd, count) in [([F, F, F], 6), ([P, P, P], 3), ([F, F, P], 4), ([P, F, F], 4), ([P, P, F], 3)] {
+        for (bd, count) in [
+            ([F, F, F], 6),
+            ([P, P, P], 3),
+            ([F, F, P], 4),
+            ([P, F, F], 4),
+            ([P, P, F], 3),
+        ] {
             let block = Block::new(&l, [2, 2, 3], bd).unwrap();
             let mat = Matrices::assemble(&block, &model(l.clone(), 0.7));
             let modes = mat.rigid_modes();

@@ -474,14 +474,24 @@ fn modes_figure(
             .map(|m| C64::new(m.bloch_omega[0], m.bloch_omega[1]))
             .collect();
         // open rings around the finite markers: both stay visible where they agree
-        series.push(cloud("matched Bloch roots", &matched, "#ff7f0e", Style::Rings));
+        series.push(cloud(
+            "matched Bloch roots",
+            &matched,
+            "#ff7f0e",
+            Style::Rings,
+        ));
         if !v.missing.is_empty() {
             let miss: Vec<C64> = v
                 .missing
                 .iter()
                 .map(|m| C64::new(m.omega[0], m.omega[1]))
                 .collect();
-            series.push(cloud("missing Bloch roots", &miss, "#d62728", Style::Markers));
+            series.push(cloud(
+                "missing Bloch roots",
+                &miss,
+                "#d62728",
+                Style::Markers,
+            ));
         }
     }
     let (xl, yl) = match s {

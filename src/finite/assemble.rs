@@ -165,7 +165,10 @@ impl Matrices {
 
     /// x^H M x.
     pub fn mass_form(&self, x: &[C64]) -> f64 {
-        x.iter().zip(&self.mass).map(|(v, m)| v.norm_sqr() * m).sum()
+        x.iter()
+            .zip(&self.mass)
+            .map(|(v, m)| v.norm_sqr() * m)
+            .sum()
     }
 
     /// The rigid-body modes that K and D annihilate exactly: the three translations (u = e_d
@@ -187,7 +190,11 @@ impl Matrices {
         }
         let mut cands: Vec<Vec<f64>> = Vec::with_capacity(6);
         for d in 0..3 {
-            cands.push((0..self.n).map(|i| if i % 6 == d { 1.0 } else { 0.0 }).collect());
+            cands.push(
+                (0..self.n)
+                    .map(|i| if i % 6 == d { 1.0 } else { 0.0 })
+                    .collect(),
+            );
         }
         for d in 0..3 {
             let mut e = [0.0; 3];
@@ -225,7 +232,10 @@ impl Matrices {
                     }
                 }
             }
-            let nm: f64 = (0..self.n).map(|i| v[i] * v[i] * self.mass[i]).sum::<f64>().sqrt();
+            let nm: f64 = (0..self.n)
+                .map(|i| v[i] * v[i] * self.mass[i])
+                .sum::<f64>()
+                .sqrt();
             if nm > 1e-8 * size.sqrt() {
                 out.push(v.iter().map(|a| a / nm).collect());
             }

@@ -655,7 +655,10 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         }
         Err(e) => return Err(e),
     };
-    if r.modes.iter().any(|m| m.omega.norm() != 0.0 && m.omega.norm() <= 1e-5) {
+    if r.modes
+        .iter()
+        .any(|m| m.omega.norm() != 0.0 && m.omega.norm() <= 1e-5)
+    {
         let mech = mechanisms(mat, o, &rigid, log)?;
         if !mech.is_empty() && mech.len() <= MAX_MECHANISMS {
             let label = rigid_description(&rigid, mech.len());
@@ -773,11 +776,17 @@ fn mechanisms(
         dense: false,
         ..o.clone()
     };
-    let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| log(&format!("(zero modes of K + D) {m}")))?;
+    let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
+        log(&format!("(zero modes of K + D) {m}"))
+    })?;
     let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
     let mut out: Vec<Vec<f64>> = Vec::new();
     for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
-        let mut v: Vec<f64> = m.vector.iter().flat_map(|b| b.iter().map(|c| c.re)).collect();
+        let mut v: Vec<f64> = m
+            .vector
+            .iter()
+            .flat_map(|b| b.iter().map(|c| c.re))
+            .collect();
         let size: f64 = v.iter().map(|a| a * a).sum::<f64>().sqrt();
         if size == 0.0 {
             continue;
@@ -797,7 +806,10 @@ fn mechanisms(
                 }
             }
         }
-        let nm: f64 = (0..n).map(|i| v[i] * v[i] * mat.mass[i]).sum::<f64>().sqrt();
+        let nm: f64 = (0..n)
+            .map(|i| v[i] * v[i] * mat.mass[i])
+            .sum::<f64>()
+            .sqrt();
         let mn = mat.mass.iter().fold(f64::INFINITY, |a, &b| a.min(b)).sqrt();
         if nm > 1e-6 * size * mn {
             out.push(v.iter().map(|a| a / nm).collect());
@@ -958,9 +970,18 @@ fn iterate_qep(
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
     let owner: Vec<usize> = (0..ws.len()).collect();
-    let modes = finish_modes(mat, o, null, label, at_zero, &ws, &xs, &owner, messages, log);
+    let modes = finish_modes(
+        mat, o, null, label, at_zero, &ws, &xs, &owner, messages, log,
+    );
     if out.max_dim < 2 * n {
-        cluster_warning(&modes, out.block, out.verified, !null.is_empty(), messages, log);
+        cluster_warning(
+            &modes,
+            out.block,
+            out.verified,
+            !null.is_empty(),
+            messages,
+            log,
+        );
     }
     Ok(Round {
         modes,
@@ -1148,7 +1169,10 @@ fn cluster_warning(
     log: &mut dyn FnMut(&str),
 ) {
     let mut counts = std::collections::HashMap::new();
-    for m in modes.iter().filter(|m| !(deflated && m.omega.norm() == 0.0)) {
+    for m in modes
+        .iter()
+        .filter(|m| !(deflated && m.omega.norm() == 0.0))
+    {
         *counts.entry(m.cluster).or_insert(0usize) += 1;
     }
     if let Some((_, &c)) = counts.iter().max_by_key(|(_, &c)| c) {
@@ -1413,7 +1437,16 @@ fn solve_proportional(
                 .collect()
         })
         .collect();
-    refine_null_vectors(mat, &lu, sigma, &out.values, &mu_from, 1e-6 * mscale, &null, &mut xs);
+    refine_null_vectors(
+        mat,
+        &lu,
+        sigma,
+        &out.values,
+        &mu_from,
+        1e-6 * mscale,
+        &null,
+        &mut xs,
+    );
     let mut ws = Vec::new();
     let mut owner = Vec::new();
     for (j, &th) in out.values.iter().enumerate() {
@@ -1432,9 +1465,27 @@ fn solve_proportional(
         }
     }
     let label = rigid_description(&null, 0);
-    let modes = finish_modes(mat, o, &null, &label, at_zero, &ws, &xs, &owner, &mut messages, log);
+    let modes = finish_modes(
+        mat,
+        o,
+        &null,
+        &label,
+        at_zero,
+        &ws,
+        &xs,
+        &owner,
+        &mut messages,
+        log,
+    );
     if out.max_dim < n {
-        cluster_warning(&modes, out.block, out.verified, !null.is_empty(), &mut messages, log);
+        cluster_warning(
+            &modes,
+            out.block,
+            out.verified,
+            !null.is_empty(),
+            &mut messages,
+            log,
+        );
     }
     Ok(ModeSolution {
         modes,
