@@ -163,6 +163,48 @@ impl Matrices {
             .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
     }
 
+    /// Whether K and D annihilate v to rounding: its factor forms below 1e-20 of the largest
+    /// contact coefficient times |v|^2 (an exact null vector gives about (eps |v|)^2, the
+    /// softest real mode of a large block about 1e-5 |v|^2).
+    pub fn is_null_vector(&self, v: &[f64]) -> bool {
+        let law = self.law;
+        let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
+        let size: f64 = v.iter().map(|a| a * a).sum();
+        let x: Vec<C64> = v.iter().map(|&a| C64::new(a, 0.0)).collect();
+        let (fk, fd) = self.forms(&x);
+        size > 0.0 && fk + fd <= 1e-20 * stiff * size
+    }
+
+    /// v made M-orthogonal to the M-orthonormal `basis` (Gram-Schmidt, twice) and M-normalised;
+    /// None if less than `keep` of its 2-norm (in units of sqrt(min M)) remains: v was
+    /// (numerically) in the span of the basis.
+    pub fn m_orthonormalized(
+        &self,
+        mut v: Vec<f64>,
+        basis: &[Vec<f64>],
+        keep: f64,
+    ) -> Option<Vec<f64>> {
+        let size = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+        for _ in 0..2 {
+            for t in basis {
+                let dot: f64 = (0..self.n).map(|i| v[i] * t[i] * self.mass[i]).sum();
+                for i in 0..self.n {
+                    v[i] -= dot * t[i];
+                }
+            }
+        }
+        let nm: f64 = (0..self.n)
+            .map(|i| v[i] * v[i] * self.mass[i])
+            .sum::<f64>()
+            .sqrt();
+        let mn = self
+            .mass
+            .iter()
+            .fold(f64::INFINITY, |a, &b| a.min(b))
+            .sqrt();
+        (nm > keep * size * mn).then(|| v.iter().map(|a| a / nm).collect())
+    }
+
     /// x^H M x.
     pub fn mass_form(&self, x: &[C64]) -> f64 {
         x.iter()
@@ -212,32 +254,10 @@ impl Matrices {
             }
             cands.push(v);
         }
-        let law = self.law;
-        let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
         let mut out: Vec<Vec<f64>> = Vec::new();
-        for v in cands {
-            let x: Vec<C64> = v.iter().map(|&a| C64::new(a, 0.0)).collect();
-            let (fk, fd) = self.forms(&x);
-            let size: f64 = v.iter().map(|a| a * a).sum();
-            if fk + fd > 1e-20 * stiff * size {
-                continue;
-            }
-            // M-orthonormalise against the ones kept (twice)
-            let mut v = v;
-            for _ in 0..2 {
-                for t in &out {
-                    let dot: f64 = (0..self.n).map(|i| v[i] * t[i] * self.mass[i]).sum();
-                    for i in 0..self.n {
-                        v[i] -= dot * t[i];
-                    }
-                }
-            }
-            let nm: f64 = (0..self.n)
-                .map(|i| v[i] * v[i] * self.mass[i])
-                .sum::<f64>()
-                .sqrt();
-            if nm > 1e-8 * size.sqrt() {
-                out.push(v.iter().map(|a| a / nm).collect());
+        for v in cands.into_iter().filter(|v| self.is_null_vector(v)) {
+            if let Some(v) = self.m_orthonormalized(v, &out, 1e-8) {
+                out.push(v);
             }
         }
         out

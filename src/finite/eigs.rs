@@ -754,7 +754,6 @@ fn mechanisms(
     rigid: &[Vec<f64>],
     log: &mut dyn FnMut(&str),
 ) -> Result<Vec<Vec<f64>>> {
-    let n = mat.n;
     let law = mat.law;
     let sum = Matrices {
         k: mat.k.iter().zip(&mat.d).map(|(a, b)| a + b).collect(),
@@ -779,40 +778,21 @@ fn mechanisms(
     let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
         log(&format!("(zero modes of K + D) {m}"))
     })?;
-    let stiff = law.kn.max(law.kt).max(law.dn).max(law.dt);
     let mut out: Vec<Vec<f64>> = Vec::new();
     for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
-        let mut v: Vec<f64> = m
+        let v: Vec<f64> = m
             .vector
             .iter()
             .flat_map(|b| b.iter().map(|c| c.re))
             .collect();
-        let size: f64 = v.iter().map(|a| a * a).sum::<f64>().sqrt();
-        if size == 0.0 {
+        if !mat.is_null_vector(&v) {
             continue;
         }
-        let x: Vec<C64> = v.iter().map(|&a| C64::new(a, 0.0)).collect();
-        let (fk, fd) = mat.forms(&x);
-        if fk + fd > 1e-20 * stiff * size * size {
-            continue;
-        }
-        // M-orthonormal against the rigid modes and the ones kept (twice); the pairs of roots
-        // of one mode share a vector, whose second copy drops out here
-        for _ in 0..2 {
-            for t in rigid.iter().chain(out.iter()) {
-                let dot: f64 = (0..n).map(|i| v[i] * t[i] * mat.mass[i]).sum();
-                for i in 0..n {
-                    v[i] -= dot * t[i];
-                }
-            }
-        }
-        let nm: f64 = (0..n)
-            .map(|i| v[i] * v[i] * mat.mass[i])
-            .sum::<f64>()
-            .sqrt();
-        let mn = mat.mass.iter().fold(f64::INFINITY, |a, &b| a.min(b)).sqrt();
-        if nm > 1e-6 * size * mn {
-            out.push(v.iter().map(|a| a / nm).collect());
+        // M-orthonormal against the rigid modes and the ones kept; the pairs of roots of one
+        // mode share a vector, whose second copy drops out here
+        let basis: Vec<Vec<f64>> = rigid.iter().chain(out.iter()).cloned().collect();
+        if let Some(v) = mat.m_orthonormalized(v, &basis, 1e-6) {
+            out.push(v);
         }
     }
     Ok(out)
