@@ -330,3 +330,36 @@ fn rigid_modes_are_exact_null_vectors_of_k_and_d() {
         }
     }
 }
+
+/// The Gershgorin bound on |w| holds for every root of the dense spectrum (every lattice,
+/// periodic and free, general damping, and an overdamped law whose fast roots are the largest).
+#[test]
+fn root_bound_holds_for_every_dense_root() {
+    for l in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        for (zeta, rd) in [(0.05, 0.5), (3.0, 2.0)] {
+            for b in [Boundary::Periodic, Boundary::Free] {
+                let law = ContactLaw::nondimensional(zeta, 0.7, rd).unwrap();
+                let model = Model::new(l.clone(), law, 0.4).unwrap();
+                let block = Block::uniform(&model.lattice, [2, 1, 2], b).unwrap();
+                let mat = Matrices::assemble(&block, &model);
+                let top = grainwave::finite::eigs::dense_roots(&mat)
+                    .unwrap()
+                    .iter()
+                    .map(|(w, _)| w.norm())
+                    .fold(0.0, f64::max);
+                let bound = mat.root_bound();
+                assert!(
+                    top <= bound,
+                    "{:?} {b:?} zeta {zeta}: {top} > {bound}",
+                    l.kind()
+                );
+                // and it is not vacuous: within a factor of 4 of the top root
+                assert!(
+                    bound <= 4.0 * top,
+                    "{:?} {b:?} zeta {zeta}: {bound} vs {top}",
+                    l.kind()
+                );
+            }
+        }
+    }
+}

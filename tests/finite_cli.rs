@@ -148,3 +148,60 @@ fn bad_input_names_the_flag() {
         assert!(err.contains(flag), "{args:?}: {err}");
     }
 }
+
+/// A target far beyond the spectrum (a frequency in Hz typed into the non-dimensional --target)
+/// converged to backward errors of 1e-6 without a word; now two notes say why and how much.
+#[test]
+fn a_target_beyond_the_spectrum_says_so() {
+    let (code, out, err) = run(&[
+        "--lattice",
+        "fcc",
+        "--cells",
+        "2",
+        "--zeta",
+        "0.05",
+        "--rk",
+        "1",
+        "--rd",
+        "0.5",
+        "--target",
+        "1e6",
+        "--nev",
+        "4",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("lies beyond every root of the block"), "{err}");
+    // the rows' own backward errors back the second note
+    let worst = out
+        .lines()
+        .filter(|l| l.starts_with(|c: char| c.is_ascii_digit()))
+        .map(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap())
+        .fold(0.0, f64::max);
+    assert_eq!(
+        err.contains("converged only to a backward error"),
+        worst > 1e-8,
+        "{err}"
+    );
+    // inside the spectrum: neither note
+    let (code, _, err) = run(&[
+        "--lattice",
+        "fcc",
+        "--cells",
+        "2",
+        "--zeta",
+        "0.05",
+        "--rk",
+        "1",
+        "--rd",
+        "0.5",
+        "--target",
+        "6",
+        "--nev",
+        "4",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        !err.contains("beyond every root") && !err.contains("converged only"),
+        "{err}"
+    );
+}

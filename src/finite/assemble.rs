@@ -163,6 +163,25 @@ impl Matrices {
             .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
     }
 
+    /// An upper bound on |w| over every root of the QEP: for an eigenvector x, lambda solves
+    /// lambda^2 + d lambda + k = 0 with d, k the Rayleigh quotients of D and K in the M inner
+    /// product, so |lambda| <= d + sqrt(k), and Gershgorin bounds both by the largest row sum
+    /// of |M^-1/2 A M^-1/2|.
+    pub fn root_bound(&self) -> f64 {
+        let row = |val: &[f64]| {
+            (0..self.n)
+                .map(|j| {
+                    (self.col_ptr[j]..self.col_ptr[j + 1])
+                        .map(|idx| {
+                            val[idx].abs() / (self.mass[j] * self.mass[self.row_idx[idx]]).sqrt()
+                        })
+                        .sum::<f64>()
+                })
+                .fold(0.0, f64::max)
+        };
+        row(&self.d) + row(&self.k).sqrt()
+    }
+
     /// Whether K and D annihilate v to rounding: its factor forms below 1e-20 of the largest
     /// contact coefficient times |v|^2 (an exact null vector gives about (eps |v|)^2, the
     /// softest real mode of a large block about 1e-5 |v|^2).

@@ -435,6 +435,32 @@ pub fn solve_modes(
         log(&m);
         sol.messages.push(m);
     }
+    let bound = mat.root_bound();
+    if o.window.is_none() && o.target.abs() > bound {
+        let m = format!(
+            "the target {} lies beyond every root of the block (|w| <= {bound:.4}, a Gershgorin \
+             bound): from so far away the shift-inverted operator barely separates the roots, \
+             so they converge slowly and less accurately (see the backward errors); a target \
+             inside [-{bound:.4}, {bound:.4}] converges better",
+            o.target
+        );
+        log(&m);
+        sol.messages.push(m);
+    }
+    let worst = sol
+        .modes
+        .iter()
+        .map(|m| m.backward_error)
+        .fold(0.0, f64::max);
+    if worst > 1e-8 && o.tol <= 1e-6 {
+        let m = format!(
+            "some modes converged only to a backward error of {worst:.1e} (at tol {:.0e}): \
+             their frequencies are good to about that relative size, not to the tolerance's",
+            o.tol
+        );
+        log(&m);
+        sol.messages.push(m);
+    }
     if o.tol > 1e-6 {
         let m = format!(
             "tol = {:.0e} is loose: modes are accurate to about tol^2 (Hermitian) or tol (general damping), and values within {:.0e} (relative) of each other are grouped as one cluster and returned together",
