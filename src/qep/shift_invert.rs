@@ -431,10 +431,9 @@ pub fn block_krylov_schur(
                     d > 0.0 && d < 1e-3 * scale[j]
                 });
                 if severe {
-                    let mut q2 = q.clone();
-                    let c2 = project_out(vv, &mut q2);
+                    let c2 = project_out(vv, &mut q);
                     let ones = vec![1.0; add];
-                    let (q3, r2) = orthonormalize(vv, q2, &ones, &mut rng, opts.real_start);
+                    let (q3, r2) = orthonormalize(vv, q, &ones, &mut rng, opts.real_start);
                     let extra = &c2 * &r;
                     let mut hc = h.as_mut().submatrix_mut(0, k, nv, bb);
                     hc += &extra;
