@@ -518,9 +518,9 @@ fn wide_set(n: usize) -> usize {
 fn wide_note(n: usize, wanted: usize) -> String {
     format!(
         "the wanted set holds at least {wanted} of the block's {} roots: restarted Krylov \
-         iterations are slow for so wide a set (FCC 3^3 periodic, window 0:100: 261 s); narrow \
-         the window, or on a small block use --dense, which computes every root at once (1.4 s \
-         there) but with less accurate vectors inside degenerate clusters",
+         iterations are slow for so wide a set (FCC 3^3 periodic, window 0:100: 261 s); ask for \
+         fewer modes or a narrower window, or on a small block use --dense, which computes every \
+         root at once (1.4 s there) but with less accurate vectors inside degenerate clusters",
         2 * n
     )
 }
