@@ -999,3 +999,42 @@ fn a_wide_window_is_complete_and_says_it_is_slow() {
     assert!(v.missing.is_empty(), "{}", v.missing.len());
     assert!(v.max_rel_error <= 1e-10, "{}", v.max_rel_error);
 }
+
+/// The general path's iteration can stall short of full accuracy: SC at zeta 3.08, rK 3,
+/// rD 0, along an oblique direction, left a TA root with backward error 1.7e-12 and Im w off
+/// by 3e-11 (relative), which the completeness check (residuals up to 1e-11) let through.
+/// The general path is now held to 1e-13 and otherwise falls back to the dense path.
+#[test]
+fn a_stalled_general_root_falls_back_to_full_accuracy() {
+    let law = ContactLaw::nondimensional(3.07698, 3.0, 0.0).unwrap();
+    let model = Model::new(Lattice::sc(), law, 0.4).unwrap();
+    let solver = BlochSolver::new(model.clone()).unwrap();
+    let dir = [2.3105, -1.9198, 1.3484];
+    let ks = grainwave::bloch::sweep::straight_line(
+        dir,
+        &grainwave::bloch::sweep::logspace(1e-4, 1.0, 40),
+    );
+    let sweep = solver.sweep(&ks, Some(dir)).unwrap();
+    let mut dense = BlochSolver::new(model).unwrap();
+    dense.path = PathChoice::Dense;
+    for p in &sweep.points {
+        assert!(p.point.verified);
+        let eta = p.point.max_backward_error();
+        assert!(eta <= 1e-13, "k = {:?}: backward error {eta:e}", p.point.k);
+        // and the roots of size O(1) agree with the dense path's (its small roots at tiny k
+        // carry the companion's absolute error, eps |w_max|, so they are no reference)
+        let d = dense.solve(p.point.k, Some(dir)).unwrap().all_roots();
+        for r in p.point.all_roots().iter().filter(|r| r.omega.norm() >= 0.1) {
+            let near = d
+                .iter()
+                .map(|s| (s.omega - r.omega).norm() / r.omega.norm().max(1e-300))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near <= 1e-12,
+                "k = {:?}: {} off by {near:e}",
+                p.point.k,
+                r.omega
+            );
+        }
+    }
+}

@@ -639,8 +639,19 @@ pub(crate) fn overlap(q: &BlochQep, x: &CVec6, y: &CVec6) -> f64 {
 }
 
 /// Completeness and accuracy checks of a candidate set of six modes.
+/// Residual (backward error) a root may have and still pass [`verify`]: the general path is
+/// held to 1e-13, the accuracy the solver promises (its iteration can stall short of it: SC,
+/// zeta 3.08, rK 3, rD 0 at one oblique k left a TA root at 1.7e-12, 3e-11 off in Im w, and
+/// the dense fallback gets 1.7e-16 there); the dense path's result is flagged only at 1e-11.
+const GENERAL_RESIDUAL: f64 = 1e-13;
+const DENSE_RESIDUAL: f64 = 1e-11;
+
 fn verify(q: &BlochQep, modes: &[RawMode]) -> bool {
-    let why = verify_why(q, modes);
+    verify_to(q, modes, DENSE_RESIDUAL)
+}
+
+fn verify_to(q: &BlochQep, modes: &[RawMode], res_tol: f64) -> bool {
+    let why = verify_why(q, modes, res_tol);
     if let Some(w) = &why {
         if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
             eprintln!("verify failed at k = {:?}: {w}", q.k);
@@ -649,7 +660,7 @@ fn verify(q: &BlochQep, modes: &[RawMode]) -> bool {
     why.is_none()
 }
 
-fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
+fn verify_why(q: &BlochQep, modes: &[RawMode], res_tol: f64) -> Option<String> {
     if modes.len() != 6 {
         return Some(format!("{} modes", modes.len()));
     }
@@ -667,7 +678,7 @@ fn verify_why(q: &BlochQep, modes: &[RawMode]) -> Option<String> {
                 }
             };
             let check = idx == 0 || m.overdamped;
-            if !(l.re.is_finite() && l.im.is_finite()) || (check && res() > 1e-11) {
+            if !(l.re.is_finite() && l.im.is_finite()) || (check && res() > res_tol) {
                 return Some(format!("root {l} has residual {:e}", res()));
             }
             s1 += l;
@@ -743,7 +754,7 @@ impl BlochSolver {
                     return Ok((proportional_path(q, c), SolvePath::Proportional, true));
                 }
                 let m = general_path(q);
-                if verify(q, &m) {
+                if verify_to(q, &m, GENERAL_RESIDUAL) {
                     return Ok((m, SolvePath::General, true));
                 }
                 let m = dense_path(q, true)?;
