@@ -327,3 +327,34 @@ fn a_block_smaller_than_the_subspace_converges_exactly() {
         assert!(match_sets(got, &want) < 1e-12, "rD {rd}");
     }
 }
+
+/// faer 0.24.4's real Schur form did not return on the companion matrix of this block (BCC
+/// 3x2x2, free, periodic, free, rK = rD = zeta = 0: ran for minutes at 288 x 288); the finite
+/// dense path uses the complex eigensolver, 0.07 s. Run on a thread so that a hang fails the
+/// test instead of stalling the suite.
+#[test]
+fn the_dense_path_returns_on_a_companion_the_real_schur_form_stalls_on() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let law = ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap();
+        let model = Model::new(Lattice::bcc(), law, 0.4).unwrap();
+        let block = Block::new(
+            &model.lattice,
+            [3, 2, 2],
+            [Boundary::Free, Boundary::Periodic, Boundary::Free],
+        )
+        .unwrap();
+        let mat = Matrices::assemble(&block, &model);
+        let roots = dense_roots(&mat).unwrap();
+        let worst = roots
+            .iter()
+            .map(|(w, x)| mat.backward_error(*w, x))
+            .fold(0.0, f64::max);
+        let _ = tx.send((roots.len(), mat.n, worst));
+    });
+    let (count, n, worst) = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the dense eigensolver did not return within 60 s");
+    assert_eq!(count, 2 * n);
+    assert!(worst <= 1e-10, "{worst:e}");
+}

@@ -317,7 +317,7 @@ fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
 /// All 2n roots by the dense companion linearisation (blocks up to a few thousand DOF).
 pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
     let (k, d) = mat.dense();
-    let pairs = crate::qep::linearize::companion_eig(&mat.mass, &d, &k)?;
+    let pairs = crate::qep::linearize::companion_eig_complex(&mat.mass, &d, &k)?;
     Ok(pairs
         .into_iter()
         .map(|(l, x)| (omega_from_lambda(l), x))

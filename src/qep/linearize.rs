@@ -11,11 +11,31 @@ use num_complex::Complex64 as C64;
 /// All 2n eigenpairs (lambda, x) of a real QEP with diagonal M (x: the top half of the
 /// linearisation's eigenvector).
 pub fn companion_eig(m: &[f64], d: &[Vec<f64>], k: &[Vec<f64>]) -> Result<Vec<(C64, Vec<C64>)>> {
-    let fro = |a: &[Vec<f64>]| a.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    companion_eig_with(m, d, k, fan_lin_van_dooren(m, k), false)
+}
+
+/// [`companion_eig`] by faer's complex eigensolver, for large blocks: faer 0.24.4's real
+/// Schur form does not return on some of these companions (its 2x2 block swaps: the BCC 3x2x2
+/// block with free, periodic, free axes at rK = rD = zeta = 0 ran for minutes at 288 x 288),
+/// where the complex one takes 0.07 s. The price: conjugate pairs and real roots are no
+/// longer exact, which the Bloch solver's dense path relies on (it keeps the real solver).
+pub fn companion_eig_complex(
+    m: &[f64],
+    d: &[Vec<f64>],
+    k: &[Vec<f64>],
+) -> Result<Vec<(C64, Vec<C64>)>> {
+    companion_eig_with(m, d, k, fan_lin_van_dooren(m, k), true)
+}
+
+/// gamma = sqrt(||K|| / ||M||) (Frobenius): the scaling of Fan, Lin and Van Dooren (2004).
+fn fan_lin_van_dooren(m: &[f64], k: &[Vec<f64>]) -> f64 {
     let nm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let nk = fro(k);
-    let gamma = if nk > 0.0 { (nk / nm).sqrt() } else { 1.0 };
-    companion_eig_gamma(m, d, k, gamma)
+    let nk = k.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    if nk > 0.0 {
+        (nk / nm).sqrt()
+    } else {
+        1.0
+    }
 }
 
 /// All 2n eigenpairs (lambda, x) of the companion linearisation scaled by lambda = gamma mu
@@ -26,9 +46,19 @@ pub fn companion_eig_gamma(
     k: &[Vec<f64>],
     gamma: f64,
 ) -> Result<Vec<(C64, Vec<C64>)>> {
+    companion_eig_with(m, d, k, gamma, false)
+}
+
+fn companion_eig_with(
+    m: &[f64],
+    d: &[Vec<f64>],
+    k: &[Vec<f64>],
+    gamma: f64,
+    complex_solver: bool,
+) -> Result<Vec<(C64, Vec<C64>)>> {
     let n = m.len();
     // mu [x; mu x] = [[0, I], [-M^-1 K / gamma^2, -M^-1 D / gamma]] [x; mu x]
-    let a = Mat::<f64>::from_fn(2 * n, 2 * n, |i, j| {
+    let entry = |i: usize, j: usize| -> f64 {
         if i < n {
             if j == i + n {
                 1.0
@@ -43,10 +73,13 @@ pub fn companion_eig_gamma(
                 -d[r][j - n] / (m[r] * gamma)
             }
         }
-    });
-    let eig = a
-        .eigen()
-        .map_err(|e| Error::Numerical(format!("dense eigensolver: {e:?}")))?;
+    };
+    let eig = if complex_solver {
+        Mat::<faer::c64>::from_fn(2 * n, 2 * n, |i, j| faer::c64::new(entry(i, j), 0.0)).eigen()
+    } else {
+        Mat::<f64>::from_fn(2 * n, 2 * n, entry).eigen()
+    }
+    .map_err(|e| Error::Numerical(format!("dense eigensolver: {e:?}")))?;
     let s = eig.S();
     let u = eig.U();
     let mut out = Vec::with_capacity(2 * n);
