@@ -520,7 +520,7 @@ fn wide_note(n: usize, wanted: usize) -> String {
         "the wanted set holds at least {wanted} of the block's {} roots: restarted Krylov \
          iterations are slow for so wide a set (FCC 3^3 periodic, window 0:100: 261 s); ask for \
          fewer modes or a narrower window, or on a small block use --dense, which computes every \
-         root at once (1.4 s there) but with less accurate vectors inside degenerate clusters",
+         root at once (4 s there) but with less accurate vectors inside degenerate clusters",
         2 * n
     )
 }
