@@ -1038,3 +1038,38 @@ fn a_stalled_general_root_falls_back_to_full_accuracy() {
         }
     }
 }
+
+/// Proportional damping, heavily overdamped optical modes: the slow roots of ever larger mu
+/// crowd towards w = j / c (the pole of mu(w) = w^2 / (1 + j c w)), so a wanted disk around the
+/// target that holds the pole holds roots from the top of the spectrum, which the proportional
+/// path's bound (the maximum of |mu(w) - sigma| on the rim) missed: FCC 2x1x1 at zeta 0.3,
+/// rK = rD = 1, target 0.2, nev 16 returned 1 of the 9 roots at 1.80j-1.87j. The general path
+/// runs instead there, with a note; the set matches the dense spectrum's nearest roots.
+#[test]
+fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
+    let law = ContactLaw::nondimensional(0.3, 1.0, 1.0).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&model.lattice, [2, 1, 1], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    let sol = solve_modes(&mat, &options(0.2, 16, &law, false), |_| {}).unwrap();
+    assert_eq!(sol.path, ModePath::ShiftInvertQep);
+    assert!(
+        sol.messages.iter().any(|m| m.contains("j / c")),
+        "{:?}",
+        sol.messages
+    );
+    let w0 = C64::new(0.2, 0.0);
+    let mut dense: Vec<C64> = dense_roots(&mat).unwrap().iter().map(|r| r.0).collect();
+    dense.sort_by(|a, b| (a - w0).norm().total_cmp(&(b - w0).norm()));
+    let n = sol.modes.len();
+    assert_eq!(n, 19, "the 16 nearest and the rest of the cluster they cut");
+    // every returned root is one of the n nearest dense roots, and the next is further away
+    for m in &sol.modes {
+        let near = dense[..n]
+            .iter()
+            .map(|w| (w - m.omega).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(near <= 1e-6, "{} off by {near:e}", m.omega);
+    }
+    assert!((dense[n] - w0).norm() > (dense[n - 1] - w0).norm() * (1.0 + 1e-6));
+}

@@ -425,9 +425,23 @@ pub fn solve_modes(
         o
     };
     let mut sol = match o.proportional {
-        Some(c) if !o.general => solve_proportional(mat, o, c, &mut log),
-        _ => solve_qep(mat, o, &mut log),
-    }?;
+        Some(c) if !o.general => match solve_proportional(mat, o, c, &mut log) {
+            Err(Error::Numerical(m)) if m == POLE => {
+                let mut sol = solve_qep(mat, o, &mut log)?;
+                let m = format!(
+                    "the wanted roots reach w = {:.4}j, the limit of the slow roots of heavily \
+                     overdamped modes (w = j / c for D = c K), which the proportional path \
+                     cannot bound: the general path ran instead",
+                    1.0 / c
+                );
+                log(&m);
+                sol.messages.insert(0, m);
+                sol
+            }
+            r => r?,
+        },
+        _ => solve_qep(mat, o, &mut log)?,
+    };
     // say what the options mean for the answer, rather than leave it implicit
     if o.window.is_some() {
         let m = "a window was given: every mode with Re w in it is returned, nev is not used"
@@ -509,6 +523,10 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
 
 /// How many leading Ritz values (sorted by decreasing |theta|) must converge, given their
 /// frequencies: the wanted set, extended over its boundary cluster, plus one guard.
+/// The proportional path gives up with this (caught by [`solve_modes`], which runs the
+/// general path) when its wanted disk holds the pole w = j / c of mu(w).
+const POLE: &str = "the wanted disk holds the overdamped limit w = j / c: general path";
+
 /// Wanted roots above which a set counts as wide for a block of n DOF (2n roots).
 fn wide_set(n: usize) -> usize {
     100.max(n / 4)
@@ -1324,7 +1342,11 @@ fn solve_proportional(
     };
     let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
     let op_time = std::cell::Cell::new(0.0f64);
+    let pole = std::cell::Cell::new(false);
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+        if pole.get() {
+            return Err(Error::Numerical(POLE.into()));
+        }
         let t_op = Instant::now();
         let bb = x.ncols();
         let complex = (0..bb).any(|j| x.col(j).iter().any(|v| v.im != 0.0));
@@ -1394,6 +1416,12 @@ fn solve_proportional(
                 d.get(p - 1).copied().unwrap_or(0.0)
             }
         };
+        // mu(w) = w^2 / (1 + j c w) has a pole at w = j / c, the limit of the slow overdamped
+        // roots of ever larger mu: inside the disk the maximum modulus on its rim bounds
+        // nothing, and the roots near the pole come from the top of the spectrum
+        if c > 0.0 && (C64::new(0.0, 1.0 / c) - centre_c).norm() <= dstar * 1.02 + 1e-12 {
+            pole.set(true);
+        }
         let mut reach = 0.0f64;
         for i in 0..64 {
             let ph = std::f64::consts::TAU * i as f64 / 64.0;
@@ -1434,6 +1462,9 @@ fn solve_proportional(
             last = Instant::now();
         }
     })?;
+    if pole.get() {
+        return Err(Error::Numerical(POLE.into()));
+    }
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut xs: Vec<Vec<C64>> = (0..out.values.len())
