@@ -153,22 +153,25 @@ fn bad_input_names_the_flag() {
 /// converged to backward errors of 1e-6 without a word; now two notes say why and how much.
 #[test]
 fn a_target_beyond_the_spectrum_says_so() {
-    let (code, out, err) = run(&[
-        "--lattice",
-        "fcc",
-        "--cells",
-        "2",
-        "--zeta",
-        "0.05",
-        "--rk",
-        "1",
-        "--rd",
-        "0.5",
-        "--target",
-        "1e6",
-        "--nev",
-        "4",
-    ]);
+    let at = |target: &str| {
+        run(&[
+            "--lattice",
+            "fcc",
+            "--cells",
+            "2",
+            "--zeta",
+            "0.05",
+            "--rk",
+            "1",
+            "--rd",
+            "0.5",
+            "--target",
+            target,
+            "--nev",
+            "4",
+        ])
+    };
+    let (code, out, err) = at("1e6");
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("lies beyond every root of the block"), "{err}");
     // the rows' own backward errors back the second note
@@ -183,22 +186,7 @@ fn a_target_beyond_the_spectrum_says_so() {
         "{err}"
     );
     // inside the spectrum: neither note
-    let (code, _, err) = run(&[
-        "--lattice",
-        "fcc",
-        "--cells",
-        "2",
-        "--zeta",
-        "0.05",
-        "--rk",
-        "1",
-        "--rd",
-        "0.5",
-        "--target",
-        "6",
-        "--nev",
-        "4",
-    ]);
+    let (code, _, err) = at("6");
     assert_eq!(code, 0, "{err}");
     assert!(
         !err.contains("beyond every root") && !err.contains("converged only"),
