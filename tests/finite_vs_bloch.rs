@@ -220,3 +220,132 @@ fn solver_says_what_its_options_mean() {
     .unwrap();
     assert!(!tight.messages.iter().any(|s| s.contains("loose")));
 }
+
+/// One validation case: lattice, cells, (zeta, rK, rD, Q), target, nev or window, general.
+struct Case {
+    lattice: Lattice,
+    cells: [usize; 3],
+    law: (f64, f64, f64, f64),
+    target: f64,
+    nev: usize,
+    window: Option<(f64, f64)>,
+    general: bool,
+}
+
+fn validate_case(c: &Case) -> (usize, usize) {
+    let (zeta, rk, rd, q) = c.law;
+    let m = Model::new(
+        c.lattice.clone(),
+        ContactLaw::nondimensional(zeta, rk, rd).unwrap(),
+        q,
+    )
+    .unwrap();
+    let block = Block::uniform(&m.lattice, c.cells, Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: c.target,
+        nev: c.nev,
+        window: c.window,
+        general: c.general,
+        proportional: m.law.proportional_factor(),
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let searched = match c.window {
+        Some((a, b)) => Searched::Window(a, b),
+        None => Searched::Target(c.target),
+    };
+    let v = validate_periodic(&m, &block, &mat, &sol, searched).unwrap();
+    let name = format!(
+        "{:?} {:?} law {:?} target {} nev {} window {:?}",
+        m.lattice.kind(),
+        c.cells,
+        c.law,
+        c.target,
+        c.nev,
+        c.window
+    );
+    assert!(
+        v.max_rel_error <= 1e-10,
+        "{name}: worst |w - w_Bloch|/|w_Bloch| = {:e}",
+        v.max_rel_error
+    );
+    assert!(v.missing.is_empty(), "{name}: missing {:?}", v.missing);
+    for mc in &v.modes {
+        assert!(
+            (1.0 - mc.weight).abs() <= 1e-8,
+            "{name}: weight {}",
+            mc.weight
+        );
+    }
+    (v.modes.len(), v.required)
+}
+
+/// Cases a random scan of `grainwave validate` found failing (session 5): a window's shift
+/// at a target far from it, windows from 0 (purely imaginary overdamped roots with Re w =
+/// +-1e-17 on the edge), and zero clusters that mix defective double roots with simple zeros
+/// (rK = 0), whose Bloch rotation miscounted the roots per k.
+#[test]
+fn windows_and_mixed_zero_clusters_validate_completely() {
+    let cases = [
+        // target 5, window 0:0.05: 6 of the 12 roots came back (the BCC H-point mechanisms
+        // were missed)
+        Case {
+            lattice: Lattice::bcc(),
+            cells: [4, 1, 2],
+            law: (0.3, 1.0, 0.1, 2.0 / 3.0),
+            target: 5.0,
+            nev: 20,
+            window: Some((0.0, 0.05)),
+            general: false,
+        },
+        // 19 of 32: half of each overdamped cluster and the simple zeros fell off the edge
+        Case {
+            lattice: Lattice::sc(),
+            cells: [1, 3, 1],
+            law: (0.05, 0.0, 1.0, 0.4),
+            target: 0.25,
+            nev: 20,
+            window: Some((0.0, 0.5)),
+            general: false,
+        },
+        // the zero cluster (translations and H-point rotations double, k = 0 rotations
+        // simple) put 12 roots at k = 0 and 3 at H where the unit cell has 9 and 6
+        Case {
+            lattice: Lattice::bcc(),
+            cells: [1, 1, 1],
+            law: (1.0, 0.0, 0.5, 2.0 / 3.0),
+            target: 1.0,
+            nev: 4,
+            window: None,
+            general: true,
+        },
+        Case {
+            lattice: Lattice::bcc(),
+            cells: [2, 1, 2],
+            law: (0.05, 0.0, 0.1, 2.0),
+            target: 0.5,
+            nev: 16,
+            window: None,
+            general: false,
+        },
+        // a root on the window's edge
+        Case {
+            lattice: Lattice::fcc(),
+            cells: [3, 1, 4],
+            law: (0.0, 0.01, 0.0, 0.1),
+            target: 1.25,
+            nev: 20,
+            window: Some((1.0, 1.5)),
+            general: false,
+        },
+    ];
+    let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
+    // modes returned and Bloch roots required (the dense spectra agree)
+    assert_eq!(got[0], (12, 12));
+    assert_eq!(got[1], (32, 32));
+    assert_eq!(got[2], (15, 15));
+    assert_eq!(got[3].0, got[3].1);
+    assert_eq!(got[4], (51, 51));
+}

@@ -201,6 +201,126 @@ pub fn fold(lattice: &Lattice, sites: &[[i64; 3]], k: [f64; 3]) -> [f64; 3] {
     best
 }
 
+/// What the rotation of a cluster needs of the block.
+#[derive(Clone, Copy)]
+struct Ctx<'a> {
+    lattice: &'a Lattice,
+    sites: &'a [[i64; 3]],
+    pos: &'a [[f64; 3]],
+    mass: &'a [f64; 6],
+}
+
+/// Splits a zero cluster into the first copies of its repeated vectors (a defective double
+/// root is reported twice with one vector) and the members that are not repeated.
+fn split_repeated(members: &[usize], vectors: &[Vec<[C64; 6]>]) -> (Vec<usize>, Vec<usize>) {
+    let mut partner = vec![None; members.len()];
+    for b in 0..members.len() {
+        for a in 0..b {
+            if partner[a].is_some() || partner[b].is_some() {
+                continue;
+            }
+            let (va, vb) = (&vectors[members[a]], &vectors[members[b]]);
+            let cos = dot(va, vb).norm() / (dot(va, va).re * dot(vb, vb).re).sqrt();
+            if cos >= 1.0 - 1e-6 {
+                partner[a] = Some(b);
+                partner[b] = Some(a);
+            }
+        }
+    }
+    let mut firsts = Vec::new();
+    let mut singles = Vec::new();
+    for (i, p) in partner.iter().enumerate() {
+        match p {
+            Some(q) if *q > i => firsts.push(members[i]),
+            Some(_) => {}
+            None => singles.push(members[i]),
+        }
+    }
+    (firsts, singles)
+}
+
+/// Rotates the span of the `members` into pure Bloch waves: the total weight per k, then as
+/// many Bloch waves per k as the members carry. Returns the rotated modes and whether there
+/// are as many as members.
+fn rotate_cluster(
+    ctx: Ctx<'_>,
+    omegas: &[C64],
+    vectors: &[Vec<[C64; 6]>],
+    members: &[usize],
+    ks: &[[f64; 3]],
+) -> Result<(Vec<ProjectedMode>, bool)> {
+    let Ctx {
+        lattice,
+        sites,
+        pos,
+        mass,
+    } = ctx;
+    let c = members.len();
+    let mut out = Vec::new();
+    if c == 0 {
+        return Ok((out, true));
+    }
+    let specs: Vec<Vec<(f64, [C64; 6])>> = members
+        .iter()
+        .map(|&j| spectrum(pos, mass, &vectors[j], ks))
+        .collect();
+    let mut per_k: Vec<(usize, f64)> = (0..ks.len())
+        .map(|ki| (ki, specs.iter().map(|s| s[ki].0).sum::<f64>()))
+        .collect();
+    per_k.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mean_omega = members.iter().map(|&j| omegas[j]).sum::<C64>() / c as f64;
+    let vs: Vec<&[[C64; 6]]> = members.iter().map(|&j| vectors[j].as_slice()).collect();
+    for (ki, wsum) in per_k {
+        if out.len() == c || wsum < 1e-6 {
+            break;
+        }
+        // orthonormal amplitudes at this k (M-weighted Gram-Schmidt on the members' c(k))
+        let mut amps: Vec<[C64; 6]> = Vec::new();
+        let scale = specs
+            .iter()
+            .map(|s| s[ki].1.iter().map(|v| v.norm_sqr()).sum::<f64>())
+            .fold(0.0, f64::max)
+            .sqrt();
+        for s in &specs {
+            let mut a = s[ki].1;
+            for _ in 0..2 {
+                for b in &amps {
+                    let proj: C64 = (0..6).map(|t| b[t].conj() * a[t] * mass[t]).sum();
+                    for t in 0..6 {
+                        a[t] -= proj * b[t];
+                    }
+                }
+            }
+            let nrm = (0..6)
+                .map(|t| mass[t] * a[t].norm_sqr())
+                .sum::<f64>()
+                .sqrt();
+            if nrm > 1e-5 * scale && amps.len() < 6 {
+                amps.push(a.map(|v| v / nrm));
+            }
+        }
+        for amp in amps {
+            if out.len() == c {
+                break;
+            }
+            let wave = bloch_field(pos, ks[ki], &amp);
+            let mut v = into_span(&vs, &wave)?;
+            normalize_field(&mut v);
+            let spec = spectrum(pos, mass, &v, ks);
+            out.push(ProjectedMode {
+                omega: mean_omega,
+                vector: v,
+                k: fold(lattice, sites, ks[ki]),
+                k_index: ki,
+                weight: spec[ki].0,
+                source: members[0],
+            });
+        }
+    }
+    let ok = out.len() == c;
+    Ok((out, ok))
+}
+
 /// Projects modes (grouped into clusters) onto the plane-wave grid. With `rotate`, each cluster
 /// of more than one mode is rotated into pure Bloch waves (periodic blocks).
 pub fn project_modes(
@@ -215,6 +335,12 @@ pub fn project_modes(
     let ks = wave_vector_grid(lattice, block)?;
     let pos = block.positions();
     let sites = block.sites();
+    let ctx = Ctx {
+        lattice,
+        sites,
+        pos,
+        mass,
+    };
     let mut out = Vec::new();
     let mut done = vec![false; omegas.len()];
     for i in 0..omegas.len() {
@@ -227,13 +353,9 @@ pub fn project_modes(
         for &j in &members {
             done[j] = true;
         }
-        let specs: Vec<Vec<(f64, [C64; 6])>> = members
-            .iter()
-            .map(|&j| spectrum(pos, mass, &vectors[j], &ks))
-            .collect();
         if !rotate || members.len() == 1 {
-            for (m, &j) in members.iter().enumerate() {
-                let (ki, w) = dominant(&specs[m]);
+            for &j in &members {
+                let (ki, w) = dominant(&spectrum(pos, mass, &vectors[j], &ks));
                 out.push(ProjectedMode {
                     omega: omegas[j],
                     vector: vectors[j].clone(),
@@ -245,85 +367,50 @@ pub fn project_modes(
             }
             continue;
         }
-        // cluster: total weight per k, then as many Bloch waves per k as the cluster carries
-        let c = members.len();
-        let mut per_k: Vec<(usize, f64)> = (0..ks.len())
-            .map(|ki| (ki, specs.iter().map(|s| s[ki].0).sum::<f64>()))
-            .collect();
-        per_k.sort_by(|a, b| b.1.total_cmp(&a.1));
-        let mean_omega = members.iter().map(|&j| omegas[j]).sum::<C64>() / c as f64;
-        let vs: Vec<&[[C64; 6]]> = members.iter().map(|&j| vectors[j].as_slice()).collect();
-        let mut found: Vec<Vec<[C64; 6]>> = Vec::new();
-        for (ki, wsum) in per_k {
-            if found.len() == c || wsum < 1e-6 {
-                break;
-            }
-            // orthonormal amplitudes at this k (M-weighted Gram-Schmidt on the members' c(k))
-            let mut amps: Vec<[C64; 6]> = Vec::new();
-            let scale = specs
-                .iter()
-                .map(|s| s[ki].1.iter().map(|v| v.norm_sqr()).sum::<f64>())
-                .fold(0.0, f64::max)
-                .sqrt();
-            for s in &specs {
-                let mut a = s[ki].1;
-                for _ in 0..2 {
-                    for b in &amps {
-                        let proj: C64 = (0..6).map(|t| b[t].conj() * a[t] * mass[t]).sum();
-                        for t in 0..6 {
-                            a[t] -= proj * b[t];
-                        }
-                    }
+        let zero = members
+            .iter()
+            .all(|&j| omegas[j].norm() <= crate::finite::eigs::ZERO_ROOT_TOL);
+        // a zero cluster mixes defective double roots (K U = D U = 0: rigid translations,
+        // mechanisms), reported twice with one vector, and simple zeros (K U = 0 only, at
+        // rK = 0): each part spans a translation-invariant space of its own, so each is
+        // rotated apart and the double roots count twice at their k (SC 1x3x1 at rK = 0:
+        // rotating them together put 8 and 5 zeros at +-k where the unit cell has 5 and 5)
+        let (firsts, singles) = if zero {
+            split_repeated(&members, vectors)
+        } else {
+            (Vec::new(), members.clone())
+        };
+        if !firsts.is_empty() {
+            let (doubles, ok) = rotate_cluster(ctx, omegas, vectors, &firsts, &ks)?;
+            let (simple, ok2) = rotate_cluster(ctx, omegas, vectors, &singles, &ks)?;
+            if ok && ok2 {
+                for m in doubles {
+                    out.push(m.clone());
+                    out.push(m);
                 }
-                let nrm = (0..6)
-                    .map(|t| mass[t] * a[t].norm_sqr())
-                    .sum::<f64>()
-                    .sqrt();
-                if nrm > 1e-5 * scale && amps.len() < 6 {
-                    amps.push(a.map(|v| v / nrm));
-                }
-            }
-            for amp in amps {
-                if found.len() == c {
-                    break;
-                }
-                let wave = bloch_field(pos, ks[ki], &amp);
-                let mut v = into_span(&vs, &wave)?;
-                normalize_field(&mut v);
-                found.push(v);
-                let spec = spectrum(pos, mass, found.last().unwrap(), &ks);
-                out.push(ProjectedMode {
-                    omega: mean_omega,
-                    vector: found.last().unwrap().clone(),
-                    k: fold(lattice, sites, ks[ki]),
-                    k_index: ki,
-                    weight: spec[ki].0,
-                    source: members[0],
-                });
+                out.extend(simple);
+                continue;
             }
         }
+        let c = members.len();
+        let (mut found, _) = rotate_cluster(ctx, omegas, vectors, &members, &ks)?;
         // free modes (w = 0: Kbar U = Dbar U = 0) are double roots sharing one vector each
         // (a Jordan chain of the linearisation): repeat the vectors for the second copies
         let base = found.len();
-        if base > 0
-            && base < c
-            && members
-                .iter()
-                .all(|&j| omegas[j].norm() <= crate::finite::eigs::ZERO_ROOT_TOL)
-        {
-            let start = out.len() - base;
+        if base > 0 && base < c && zero {
             for t in 0..c - base {
-                let again = out[start + t % base].clone();
-                out.push(again);
-                found.push(Vec::new());
+                let again = found[t % base].clone();
+                found.push(again);
             }
         }
         if found.len() < c {
+            let mean_omega = members.iter().map(|&j| omegas[j]).sum::<C64>() / c as f64;
             return Err(Error::Numerical(format!(
                 "cluster of {c} modes near w = {mean_omega} spans only {} Bloch waves",
                 found.len()
             )));
         }
+        out.extend(found);
     }
     Ok(out)
 }

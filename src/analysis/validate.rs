@@ -138,7 +138,7 @@ pub fn validate_periodic(
     // completeness: every Bloch root inside the searched set, matched by (k, w) with multiplicity
     let inside = |w: C64| -> bool {
         match searched {
-            Searched::Window(a, b) => w.re >= a && w.re <= b,
+            Searched::Window(a, b) => crate::finite::eigs::in_window(w, a, b, 1e-8),
             Searched::Target(t) => {
                 let r = projected
                     .iter()

@@ -228,7 +228,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
     let keep: Vec<usize> = match o.window {
         Some((a, b)) => idx
             .into_iter()
-            .filter(|&i| roots[i].re >= a && roots[i].re <= b)
+            .filter(|&i| in_window(roots[i], a, b, o.cluster_tol))
             .collect(),
         None => {
             let mut p = o.nev.min(idx.len());
@@ -284,6 +284,19 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
 
 /// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
+
+/// Whether root w has Re w in the window [a, b], up to rounding: purely imaginary roots
+/// (overdamped modes: Re w = 0 exactly) come back with Re w = +-1e-17, so on a window from 0
+/// half of each cluster fell out (SC 1x3x1 at rK = 0, window 0:0.5: 19 of 32 roots), and
+/// zero roots scatter by up to [`ZERO_ROOT_TOL`]. The edges are widened by `rel` |w|; a zero
+/// root is inside when 0 is.
+pub fn in_window(w: C64, a: f64, b: f64, rel: f64) -> bool {
+    if w.norm() <= ZERO_ROOT_TOL {
+        return a <= 0.0 && b >= 0.0;
+    }
+    let slack = rel * w.norm();
+    w.re >= a - slack && w.re <= b + slack
+}
 
 /// Both roots are w = 0 to [`ZERO_ROOT_TOL`]: one cluster, although two of them scattered
 /// on opposite sides of 0 can be further apart than the tolerance.
@@ -400,6 +413,30 @@ pub fn solve_modes(
     mut log: impl FnMut(&str),
 ) -> Result<ModeSolution> {
     check_options(mat, o)?;
+    // a window's wanted set is a disk about its centre, so the shift goes there: a target
+    // far from the window (BCC 4x1x2, window 0:0.05, target 5) ordered the Ritz values away
+    // from the window and returned the first converged ones, 6 of its 12 roots
+    let centred;
+    let mut window_note = None;
+    let o = match o.window {
+        Some((a, b)) if o.target != 0.5 * (a + b) => {
+            window_note = Some(format!(
+                "with a window the shift is the window's centre, what = {}: the target {} is \
+                 not used",
+                0.5 * (a + b),
+                o.target
+            ));
+            centred = ModeOptions {
+                target: 0.5 * (a + b),
+                ..o.clone()
+            };
+            &centred
+        }
+        _ => o,
+    };
+    if let Some(m) = &window_note {
+        log(m);
+    }
     let use_dense = o.dense;
     if use_dense {
         if mat.n > 6000 {
@@ -409,7 +446,9 @@ pub fn solve_modes(
                 "the dense path is for blocks up to a few thousand DOF",
             ));
         }
-        return solve_dense(mat, o);
+        let mut sol = solve_dense(mat, o)?;
+        sol.messages.extend(window_note);
+        return Ok(sol);
     }
     // Ritz values of a degenerate cluster agree only to about the tolerance: grouping them
     // at the fixed 1e-8 would cut clusters at a loose tolerance (FCC 4^3, tol 1e-4, nev 20:
@@ -443,6 +482,7 @@ pub fn solve_modes(
         _ => solve_qep(mat, o, &mut log)?,
     };
     // say what the options mean for the answer, rather than leave it implicit
+    sol.messages.extend(window_note);
     if o.window.is_some() {
         let m = "a window was given: every mode with Re w in it is returned, nev is not used"
             .to_string();
@@ -555,7 +595,7 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> usize {
             let h = 0.5 * (b - a);
             let im_max = ws
                 .iter()
-                .filter(|w| w.re >= a && w.re <= b)
+                .filter(|w| in_window(**w, a, b, o.cluster_tol))
                 .map(|w| w.im.abs())
                 .fold(0.0, f64::max);
             let reach = h.hypot(im_max) * (1.0 + 1e-9);
@@ -1400,7 +1440,7 @@ fn solve_proportional(
             Some((a, bw)) => {
                 let im_max = roots
                     .iter()
-                    .filter(|w| w.re >= a && w.re <= bw)
+                    .filter(|w| in_window(**w, a, bw, o.cluster_tol))
                     .map(|w| w.im.abs())
                     .fold(0.0, f64::max);
                 (0.5 * (bw - a)).hypot(im_max)
