@@ -246,6 +246,48 @@ fn a_mechanism_at_nonzero_k_is_an_exact_zero_on_every_path() {
     }
 }
 
+/// SC on its zone-edge line kx = ky = pi/2 (R k) has a free mode at every kz. With heavy
+/// tangential damping the general path fails its checks there and the dense path ran: its
+/// refinement gave up and the free mode came back as w = +-3.0e-8j (one root growing).
+#[test]
+fn a_free_mode_on_the_simple_cubic_zone_edge_is_exact_under_heavy_damping() {
+    let h = std::f64::consts::FRAC_PI_2;
+    for (zeta, rk, rd, kz) in [
+        (0.3, 1.0, 3.0, std::f64::consts::FRAC_PI_3),
+        (0.3, 1.0, 3.0, 0.7),
+        (1.0, 0.5, 2.0, 1.1),
+        (0.05, 1.0, 0.5, 0.4),
+    ] {
+        let model = Model::new(
+            Lattice::sc(),
+            ContactLaw::nondimensional(zeta, rk, rd).unwrap(),
+            0.1,
+        )
+        .unwrap();
+        for path in [PathChoice::Auto, PathChoice::Dense] {
+            let mut s = BlochSolver::new(model.clone()).unwrap();
+            s.path = path;
+            let p = s.solve([h, h, kz], None).unwrap();
+            let roots = p.all_roots();
+            let name = format!("zeta {zeta} rK {rk} rD {rd} kz {kz} {path:?}");
+            assert!(p.verified, "{name}: unverified");
+            let zeros = roots.iter().filter(|r| r.omega.norm() <= 1e-12).count();
+            assert_eq!(
+                zeros,
+                2,
+                "{name}: {:?}",
+                roots.iter().map(|r| r.omega).collect::<Vec<_>>()
+            );
+            // nothing grows, and the rest is far from zero
+            assert!(roots.iter().all(|r| r.omega.im >= -1e-12), "{name}");
+            assert!(roots
+                .iter()
+                .all(|r| r.omega.norm() <= 1e-12 || r.omega.norm() > 1e-3));
+            assert!(p.max_backward_error() <= 1e-14, "{name}");
+        }
+    }
+}
+
 // ---------------------------------------------------------------- physical unit scales
 
 /// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.

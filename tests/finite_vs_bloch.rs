@@ -349,3 +349,33 @@ fn windows_and_mixed_zero_clusters_validate_completely() {
     assert_eq!(got[3].0, got[3].1);
     assert_eq!(got[4], (51, 51));
 }
+
+/// Heavily overdamped small blocks whose restarted iteration failed (a near-tie of dozens of
+/// slow overdamped roots at the wanted set's edge) are solved in the whole Krylov space: FCC
+/// 3x2x1 ended in an error after 300 restarts, SC 3x2x4 returned its mechanisms' zeros
+/// scattered by 5e-7.
+#[test]
+fn small_overdamped_blocks_fall_back_to_the_whole_space() {
+    let cases = [
+        Case {
+            lattice: Lattice::fcc(),
+            cells: [3, 2, 1],
+            law: (0.3, 0.3, 3.0, 2.0 / 3.0),
+            target: 1.0,
+            nev: 8,
+            window: None,
+            general: false,
+        },
+        Case {
+            lattice: Lattice::sc(),
+            cells: [3, 2, 4],
+            law: (3.0, 0.3, 1.0, 0.4),
+            target: 1.0,
+            nev: 8,
+            window: None,
+            general: false,
+        },
+    ];
+    let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
+    assert_eq!(got, vec![(9, 9), (12, 12)]);
+}

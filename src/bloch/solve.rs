@@ -319,8 +319,48 @@ fn general_path(q: &BlochQep) -> Vec<RawMode> {
         })
         .collect();
     refine_clusters(q, &mut modes, &xs);
+    snap_free_modes(q, &mut modes);
     modes
 }
+
+/// A free mode (Kbar U = Dbar U = 0) is a defective double root w = 0, which iteration and
+/// the companion return as a pair +-sqrt(eps) (SC at R k = (pi/2, pi/2, pi/3): w = +-3.0e-8j,
+/// one of them growing). Where both roots of a mode are that small and both factor forms of
+/// its vector vanish to rounding (eps^2 times the scale for an exact null vector; 1e-26 keeps
+/// every root above about 1e-13 as it is), the pair is exactly w = 0.
+fn snap_free_modes(q: &BlochQep, modes: &mut [RawMode]) {
+    for m in modes.iter_mut() {
+        if cabs(m.slow.0) == 0.0 && cabs(m.fast.0) == 0.0 {
+            continue;
+        }
+        if is_free_root(q, m.slow.0, &m.slow.1) && is_free_root(q, m.fast.0, &m.fast.1) {
+            let x = m.slow.1;
+            *m = RawMode {
+                slow: (ZERO, x),
+                fast: (ZERO, x),
+                overdamped: false,
+                slow_residual: f64::NAN,
+            };
+        }
+    }
+}
+
+/// Whether root `l` with vector `x` is a free mode's w = 0 found as a tiny root: |l| below
+/// 1e-6 of the frequency scale and both factor forms of x zero to rounding.
+fn is_free_root(q: &BlochQep, l: C64, x: &CVec6) -> bool {
+    let scale: f64 = (0..6)
+        .map(|i| (q.stiffness[i][i] + q.damping[i][i]) / q.m[i])
+        .sum();
+    if cabs(l) > 1e-6 * scale.sqrt() {
+        return false;
+    }
+    let (d, k) = q.damping_stiffness_forms(x);
+    d + k <= FREE_FORM * scale * q.mass_form(x)
+}
+
+/// Factor forms (x^H (K + D) x relative to the scale and x^H M x) below which a vector is an
+/// exact null vector of K and D.
+const FREE_FORM: f64 = 1e-26;
 
 /// Exactly degenerate roots (cubic symmetry) have an eigen*space*; polishing each member alone
 /// lets rounding noise steer all of them to one vector. One block inverse-iteration step with
@@ -510,7 +550,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     for (l, x) in pairs {
         let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
         normalize(&mut x6);
-        if refine && cabs(l) <= ZERO_ROOT * rho {
+        if refine && (cabs(l) <= ZERO_ROOT * rho || is_free_root(q, l, &x6)) {
             // a zero root (free rotations at rK = 0, free modes): the companion returns a
             // repeated 0 as roots of size eps rho, some of them complex; exactly 0, its
             // vectors rebuilt by refine_real_clusters where they are inexact
@@ -598,6 +638,31 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     refine_clusters(q, &mut modes, &starts);
     reals.sort_by(|a, b| cabs(a.0).total_cmp(&cabs(b.0)));
     refine_real_clusters(q, &mut reals);
+    // a free mode's two exact zeros share one vector (a defective double root): one mode
+    let mut free = vec![false; reals.len()];
+    for a in 0..reals.len() {
+        if free[a] || reals[a].0 != ZERO {
+            continue;
+        }
+        if let Some(b) = (a + 1..reals.len()).find(|&b| {
+            !free[b] && reals[b].0 == ZERO && overlap(q, &reals[a].1, &reals[b].1) > 1.0 - 1e-4
+        }) {
+            free[a] = true;
+            free[b] = true;
+            modes.push(RawMode {
+                slow: reals[a],
+                fast: reals[a],
+                overdamped: false,
+                slow_residual: f64::NAN,
+            });
+        }
+    }
+    let reals: Vec<(C64, CVec6)> = reals
+        .into_iter()
+        .zip(free)
+        .filter(|(_, f)| !f)
+        .map(|(r, _)| r)
+        .collect();
     // pair the real roots: slow half with fast half by eigenvector overlap
     let half = reals.len() / 2;
     let (slow, fast) = reals.split_at(half);

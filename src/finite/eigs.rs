@@ -463,23 +463,31 @@ pub fn solve_modes(
     } else {
         o
     };
-    let mut sol = match o.proportional {
-        Some(c) if !o.general => match solve_proportional(mat, o, c, &mut log) {
-            Err(Error::Numerical(m)) if m == POLE => {
-                let mut sol = solve_qep(mat, o, &mut log)?;
-                let m = format!(
-                    "the wanted roots reach w = {:.4}j, the limit of the slow roots of heavily \
-                     overdamped modes (w = j / c for D = c K), which the proportional path \
-                     cannot bound: the general path ran instead",
-                    1.0 / c
-                );
-                log(&m);
-                sol.messages.insert(0, m);
-                sol
-            }
-            r => r?,
-        },
-        _ => solve_qep(mat, o, &mut log)?,
+    let mut sol = match solve_sparse(mat, o, &mut log) {
+        // a small block whose restarted iteration fails (a near-tie of dozens of slow
+        // overdamped roots at the wanted set's edge: FCC 3x2x1 at zeta 0.3, rK 0.3, rD 3,
+        // target 1, nev 8, after 300 restarts) is solved in the whole Krylov space, where the
+        // Rayleigh-Ritz step is exact
+        Err(Error::Numerical(e))
+            if e.contains("did not converge")
+                && 2 * mat.n <= WHOLE_SPACE_RETRY
+                && o.max_dim.is_none_or(|d| d < 2 * mat.n) =>
+        {
+            let m = format!(
+                "the restarted iteration did not converge ({e}); the block is small, so it \
+                 was repeated in the whole space (subspace {})",
+                2 * mat.n
+            );
+            log(&m);
+            let whole = ModeOptions {
+                max_dim: Some(2 * mat.n),
+                ..o.clone()
+            };
+            let mut sol = solve_sparse(mat, &whole, &mut log)?;
+            sol.messages.insert(0, m);
+            sol
+        }
+        r => r?,
     };
     // say what the options mean for the answer, rather than leave it implicit
     sol.messages.extend(window_note);
@@ -524,6 +532,35 @@ pub fn solve_modes(
         sol.messages.push(m);
     }
     Ok(sol)
+}
+
+/// Blocks of at most this many roots (2 x DOF) retry a failed iteration in the whole space.
+const WHOLE_SPACE_RETRY: usize = 2400;
+
+/// The sparse paths: proportional (real symmetric Lanczos) where it applies, else the QEP.
+fn solve_sparse(
+    mat: &Matrices,
+    o: &ModeOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    match o.proportional {
+        Some(c) if !o.general => match solve_proportional(mat, o, c, log) {
+            Err(Error::Numerical(m)) if m == POLE => {
+                let mut sol = solve_qep(mat, o, log)?;
+                let m = format!(
+                    "the wanted roots reach w = {:.4}j, the limit of the slow roots of heavily \
+                     overdamped modes (w = j / c for D = c K), which the proportional path \
+                     cannot bound: the general path ran instead",
+                    1.0 / c
+                );
+                log(&m);
+                sol.messages.insert(0, m);
+                Ok(sol)
+            }
+            r => r,
+        },
+        _ => solve_qep(mat, o, log),
+    }
 }
 
 fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
@@ -759,7 +796,28 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             let first = r;
             // the first round's notes (its deflation, its scattered zero cluster) are moot
             let kept = std::mem::take(&mut round_messages);
-            r = match iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log) {
+            let mut second = iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log);
+            if let Err(Error::Numerical(e)) = &second {
+                if 2 * n <= WHOLE_SPACE_RETRY && o.max_dim.is_none_or(|d| d < 2 * n) {
+                    // a small block: the whole space, where Rayleigh-Ritz is exact (SC 3x2x4
+                    // at zeta 3, rK 0.3, rD 1, target 1: the zeros came back scattered by 5e-7)
+                    let m = format!(
+                        "the iteration with the mechanisms deflated did not converge ({e}); the \
+                         block is small, so it was repeated in the whole space (subspace {})",
+                        2 * n
+                    );
+                    log(&m);
+                    let whole = ModeOptions {
+                        max_dim: Some(2 * n),
+                        ..o.clone()
+                    };
+                    round_messages.clear();
+                    round_messages.push(m);
+                    second =
+                        iterate_qep(mat, &whole, &lu, s, &null, &label, &mut round_messages, log);
+                }
+            }
+            r = match second {
                 Ok(r) => r,
                 Err(Error::Numerical(e)) => {
                     // e.g. strongly overdamped blocks, whose slow roots all lie about as far
