@@ -379,3 +379,44 @@ fn small_overdamped_blocks_fall_back_to_the_whole_space() {
     let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
     assert_eq!(got, vec![(9, 9), (12, 12)]);
 }
+
+/// More scan cases (session 5, second round): the proportional path in the whole space of a
+/// tiny block returned the deflated rigid modes' zero Ritz values as roots w = +-2.3e8j, and a
+/// window's rounding slack of 1e-8 |w| let them into the window 2:2.2; distinct slow
+/// overdamped roots (5.5556e-4j, 3e-6 apart) were grouped into one 34-fold cluster by an
+/// absolute 1e-7, so the Bloch projection gave them their mean; a window from 0 over heavily
+/// overdamped roots.
+#[test]
+fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
+    let cases = [
+        Case {
+            lattice: Lattice::sc(),
+            cells: [1, 2, 1],
+            law: (0.0, 0.0, 0.1, 0.4),
+            target: 2.1,
+            nev: 20,
+            window: Some((2.0, 2.2)),
+            general: false,
+        },
+        Case {
+            lattice: Lattice::sc(),
+            cells: [4, 1, 2],
+            law: (3.0, 0.01, 3.0, 2.0 / 3.0),
+            target: 0.0,
+            nev: 1,
+            window: None,
+            general: true,
+        },
+        Case {
+            lattice: Lattice::fcc(),
+            cells: [1, 1, 3],
+            law: (3.0, 0.01, 0.5, 2.0 / 3.0),
+            target: 0.25,
+            nev: 20,
+            window: Some((0.0, 0.5)),
+            general: false,
+        },
+    ];
+    let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
+    assert_eq!(got, vec![(1, 1), (15, 15), (144, 144)]);
+}

@@ -245,8 +245,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
     for i in keep {
         let w = roots[i];
         let c = reps.iter().position(|r| {
-            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
-                || both_zero(*r, w)
+            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) || both_zero(*r, w)
         });
         let c = c.unwrap_or_else(|| {
             reps.push(w);
@@ -257,12 +256,14 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
     out
 }
 
-/// Two roots are one cluster when they coincide to the cluster tolerance (relative), or to
-/// 1e-7 absolute (free modes at w = 0 are defective in the linearisation, so their computed
-/// roots scatter by ~sqrt(eps)), or when they tie in distance from the target.
+/// Two roots are one cluster when they coincide to the cluster tolerance (relative), or are
+/// both w = 0 to 1e-7 (free modes at w = 0 are defective in the linearisation, so their
+/// computed roots scatter by ~sqrt(eps)), or when they tie in distance from the target. An
+/// absolute 1e-7 for all roots joined distinct slow overdamped roots (SC 4x1x2 at zeta 3,
+/// rK 0.01, rD 3: 34 roots at 5.5556e-4j, 3e-6 apart relative) into one cluster.
 fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
     let (da, db) = ((a - w0).norm(), (b - w0).norm());
-    (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm()) + ZERO_ROOT_TOL
+    (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm())
         || both_zero(a, b)
         || (da - db).abs() <= o.cluster_tol * da.max(db).max(1e-300)
 }
@@ -272,8 +273,7 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
     let mut reps: Vec<(C64, usize)> = Vec::new();
     for &w in ws {
         match reps.iter_mut().find(|(r, _)| {
-            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) + ZERO_ROOT_TOL
-                || both_zero(*r, w)
+            (r - w).norm() <= 10.0 * o.cluster_tol * r.norm().max(w.norm()) || both_zero(*r, w)
         }) {
             Some(e) => e.1 += 1,
             None => reps.push((w, 1)),
@@ -294,7 +294,9 @@ pub fn in_window(w: C64, a: f64, b: f64, rel: f64) -> bool {
     if w.norm() <= ZERO_ROOT_TOL {
         return a <= 0.0 && b >= 0.0;
     }
-    let slack = rel * w.norm();
+    // relative to the root, but no wider than the window's own scale: a root far up the
+    // imaginary axis must not reach a window away from Re w = 0
+    let slack = rel * w.norm().min(a.abs().max(b.abs()).max(b - a));
     w.re >= a - slack && w.re <= b + slack
 }
 
@@ -1436,6 +1438,9 @@ fn solve_proportional(
         max_restarts: o.max_restarts,
         hermitian: true,
         real_start: true,
+        // the deflated rigid-body modes are out of the space (the SC 1x2x1 block at rK = 0 in
+        // its whole space: their three zero Ritz values came back as roots w = +-2.3e8j)
+        rank: Some(n - null.len().min(n)),
         ..Default::default()
     };
     let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
@@ -1507,7 +1512,8 @@ fn solve_proportional(
                 let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();
                 d.sort_by(f64::total_cmp);
                 let mut p = o.nev.min(d.len().max(1));
-                while p < d.len() && (d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] + ZERO_ROOT_TOL
+                while p < d.len()
+                    && ((d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] || d[p] <= ZERO_ROOT_TOL)
                 {
                     p += 1;
                 }

@@ -36,6 +36,11 @@ pub struct KrylovOptions {
     pub real_start: bool,
     /// Seed of the random start block.
     pub seed: u64,
+    /// Dimension of the space the operator acts on, where deflated directions are projected
+    /// out of vectors of length `dim` (None: `dim`). A subspace of this size is the whole
+    /// space: its Rayleigh-Ritz step is exact, and no vector is spent on the deflated part,
+    /// whose zero Ritz values would map to infinite roots.
+    pub rank: Option<usize>,
 }
 
 impl Default for KrylovOptions {
@@ -48,6 +53,7 @@ impl Default for KrylovOptions {
             hermitian: false,
             real_start: false,
             seed: 0x5eed_1234_abcd_0001,
+            rank: None,
         }
     }
 }
@@ -363,12 +369,22 @@ pub fn block_krylov_schur(
     if dim == 0 {
         return Err(Error::invalid("dim", 0, "empty problem"));
     }
-    let b = opts.block.clamp(1, dim);
-    let mut cap = opts.max_dim.max(3 * b).min(dim);
+    // the dimension of the space the operator acts on: less than the vectors' length where
+    // deflated directions are projected out (where the operator is zero)
+    let space = opts.rank.unwrap_or(dim).clamp(1, dim);
+    let b = opts.block.clamp(1, space);
+    let mut cap = opts.max_dim.max(3 * b).min(space);
     let mut rng = Rng(opts.seed | 1);
     let mut v = Mat::<c64>::zeros(dim, cap);
     let mut h = Mat::<c64>::zeros(cap, cap);
-    let start = random_block(dim, b, &mut rng, opts.real_start);
+    let mut start = random_block(dim, b, &mut rng, opts.real_start);
+    // a subspace as large as the space of rank < dim must start inside it (the operator's
+    // range): a random start's components along the deflated directions would take the
+    // place of genuine vectors
+    let whole = space < dim && cap == space;
+    if whole {
+        start = op(start.as_ref())?;
+    }
     let scale: Vec<f64> = (0..b).map(|j| col_norm(start.as_ref(), j)).collect();
     let (q0, _) = orthonormalize(
         v.as_ref().subcols(0, 0),
@@ -390,7 +406,7 @@ pub fn block_krylov_schur(
         // expand
         // a subspace as large as the whole space takes a last partial block (then the
         // Rayleigh-Ritz step is exact); otherwise whole blocks up to the cap
-        while k < nv && (nv + (nv - k) <= cap || nv == dim || cap == dim) {
+        while k < nv && (nv + (nv - k) <= cap || nv == space || cap == space) {
             let bb = nv - k;
             let x = v.as_ref().subcols(k, bb);
             let mut w = op(x)?;
@@ -402,11 +418,11 @@ pub fn block_krylov_schur(
             let c = project_out(vv, &mut w);
             prof[0] += tp.elapsed().as_secs_f64();
             h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
-            if nv == dim {
+            if nv == space {
                 k = nv;
                 break;
             }
-            let add = bb.min(dim - nv);
+            let add = bb.min(space - nv);
             // the last partial block of an exhausted space: the new vectors span the whole
             // complement, so every column of the block has coefficients on them (not only the
             // first `add`, whose R the QR gives)
@@ -506,7 +522,7 @@ pub fn block_krylov_schur(
             verifications += 1;
             let take = want.min(k);
             verified_take = take;
-            let bnew = b.min(dim - take);
+            let bnew = b.min(space - take);
             if bnew > 0 && take + 2 * bnew <= cap {
                 let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
                 let z = ysel.qr().compute_thin_Q();
@@ -514,6 +530,9 @@ pub fn block_krylov_schur(
                 let hnew = z.adjoint() * &hk * &z;
                 v.as_mut().subcols_mut(0, take).copy_from(&newv);
                 let mut fresh = random_block(dim, bnew, &mut rng, opts.real_start);
+                if whole {
+                    fresh = op(fresh.as_ref())?;
+                }
                 let scale: Vec<f64> = (0..bnew).map(|j| col_norm(fresh.as_ref(), j)).collect();
                 let locked = v.as_ref().subcols(0, take);
                 project_out(locked, &mut fresh);
@@ -562,8 +581,8 @@ pub fn block_krylov_schur(
         restart += 1;
         let bb = nv - k;
         // grow the subspace when the wanted set does not fit
-        if want + 2 * b > cap && cap < dim {
-            let new_cap = (want + 3 * b).min(dim);
+        if want + 2 * b > cap && cap < space {
+            let new_cap = (want + 3 * b).min(space);
             let mut v2 = Mat::<c64>::zeros(dim, new_cap);
             v2.as_mut()
                 .subcols_mut(0, nv)
