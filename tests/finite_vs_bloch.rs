@@ -419,4 +419,27 @@ fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
     ];
     let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
     assert_eq!(got, vec![(1, 1), (15, 15), (144, 144)]);
+    // rK = 0: a cluster of simple zeros (K U = 0, D U != 0) as large as the block was cut
+    // (24 of its 109 members) although the verification restart found no more
+    let zeros = validate_case(&Case {
+        lattice: Lattice::bcc(),
+        cells: [3, 3, 2],
+        law: (1.0, 0.0, 0.5, 2.0 / 3.0),
+        target: 0.5,
+        nev: 16,
+        window: None,
+        general: false,
+    });
+    assert_eq!(zeros, (121, 121));
+    // a window whose four roots sit at Im w = 0.886, behind 233 nearer roots: none came back
+    let high = validate_case(&Case {
+        lattice: Lattice::bcc(),
+        cells: [4, 2, 3],
+        law: (0.01, 0.01, 1.0, 0.1),
+        target: 0.325,
+        nev: 20,
+        window: Some((0.3, 0.35)),
+        general: false,
+    });
+    assert_eq!(high, (4, 4));
 }

@@ -182,6 +182,21 @@ impl Matrices {
         row(&self.d) + row(&self.k).sqrt()
     }
 
+    /// Gershgorin bound on the largest eigenvalue of M^-1/2 D M^-1/2: every root has
+    /// Im w <= this bound, and an underdamped one (w = (j d +- sqrt(4 m k - d^2)) / 2m with
+    /// the Rayleigh quotients m, d, k of its vector) Im w = d / 2m <= half of it.
+    pub fn damping_bound(&self) -> f64 {
+        (0..self.n)
+            .map(|j| {
+                (self.col_ptr[j]..self.col_ptr[j + 1])
+                    .map(|idx| {
+                        self.d[idx].abs() / (self.mass[j] * self.mass[self.row_idx[idx]]).sqrt()
+                    })
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Whether K and D annihilate v to rounding: its factor forms below 1e-20 of the largest
     /// contact coefficient times |v|^2 (an exact null vector gives about (eps |v|)^2, the
     /// softest real mode of a large block about 1e-5 |v|^2).

@@ -491,8 +491,87 @@ pub fn solve_modes(
         }
         r => r?,
     };
+    // simple zeros (K U = 0 with D U != 0: rK = 0 leaves the rotations without stiffness)
+    // tie with the slow overdamped roots around them, and a cluster of them as large as the
+    // block was cut although the verification restart found no more (BCC 3x3x2 at zeta 1,
+    // rK = 0, rD = 0.5, target 0.5: 24 of 109 returned): a small block goes to the whole space
+    let simple_zeros = sol
+        .modes
+        .iter()
+        .filter(|m| m.omega.norm() != 0.0 && m.omega.norm() <= ZERO_ROOT_TOL)
+        .count();
+    if simple_zeros >= sol.block.max(1)
+        && sol.max_dim < 2 * mat.n
+        && 2 * mat.n <= WHOLE_SPACE_RETRY
+        && o.max_dim.is_none_or(|d| d < 2 * mat.n)
+    {
+        let m = format!(
+            "{simple_zeros} simple roots w = 0 (K U = 0, D U != 0) filled the Krylov block, so \
+             their cluster may be cut; the block is small, so it was solved in the whole space \
+             (subspace {})",
+            2 * mat.n
+        );
+        log(&m);
+        let whole = ModeOptions {
+            max_dim: Some(2 * mat.n),
+            ..o.clone()
+        };
+        sol = solve_sparse(mat, &whole, &mut log)?;
+        sol.messages.insert(0, m);
+    }
     // say what the options mean for the answer, rather than leave it implicit
     sol.messages.extend(window_note);
+    if let Some((a, b)) = o.window {
+        // the searched disk about the window's centre reaches as high up the strip as the
+        // roots it found; more heavily damped roots above it are not seen (BCC 4x2x3 at zeta
+        // 0.01, rK 0.01, rD 1, Q 0.1, window 0.3:0.35: four roots at Im w = 0.886 behind 233
+        // nearer ones). The damping bounds how high they can be: a small block is then solved
+        // in the whole space, a larger one says so
+        let reached = |sol: &ModeSolution| {
+            sol.modes
+                .iter()
+                .map(|m| m.omega.im.abs())
+                .fold(0.0, f64::max)
+        };
+        let dmax = mat.damping_bound();
+        let bound = if a <= 0.0 && b >= 0.0 {
+            dmax
+        } else {
+            0.5 * dmax
+        };
+        let short = |sol: &ModeSolution| bound > reached(sol) * (1.0 + 1e-6) + 1e-12;
+        if short(&sol)
+            && sol.max_dim < 2 * mat.n
+            && 2 * mat.n <= WHOLE_SPACE_WINDOW
+            && o.max_dim.is_none_or(|d| d < 2 * mat.n)
+        {
+            let m = format!(
+                "the window's search reached Im w = {:.3e}, and the damping allows roots in the \
+                 window up to Im w = {bound:.3e}: the block is small, so it was solved in the \
+                 whole space (subspace {})",
+                reached(&sol),
+                2 * mat.n
+            );
+            log(&m);
+            let whole = ModeOptions {
+                max_dim: Some(2 * mat.n),
+                ..o.clone()
+            };
+            let notes = std::mem::take(&mut sol.messages);
+            sol = solve_sparse(mat, &whole, &mut log)?;
+            sol.messages.splice(0..0, notes);
+            sol.messages.push(m);
+        } else if short(&sol) && sol.max_dim < 2 * mat.n {
+            let m = format!(
+                "the window's search reached Im w = {:.3e}, but the damping allows roots with \
+                 Re w in the window up to Im w = {bound:.3e} (a Gershgorin bound): more heavily \
+                 damped ones beyond the searched disk would be missed",
+                reached(&sol)
+            );
+            log(&m);
+            sol.messages.push(m);
+        }
+    }
     if o.window.is_some() {
         let m = "a window was given: every mode with Re w in it is returned, nev is not used"
             .to_string();
@@ -535,6 +614,10 @@ pub fn solve_modes(
     }
     Ok(sol)
 }
+
+/// Blocks of at most this many roots solve a window in the whole space when its search may
+/// have stopped short of heavily damped roots (a few seconds at most).
+const WHOLE_SPACE_WINDOW: usize = 1200;
 
 /// Blocks of at most this many roots (2 x DOF) retry a failed iteration in the whole space.
 const WHOLE_SPACE_RETRY: usize = 2400;
