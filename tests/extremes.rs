@@ -286,6 +286,29 @@ fn a_free_mode_on_the_simple_cubic_zone_edge_is_exact_under_heavy_damping() {
             assert!(p.max_backward_error() <= 1e-14, "{name}");
         }
     }
+    // nearly defective: at rK = 0 the free rotation's damping vanishes only to rounding at
+    // this k (true roots 0 and 3e-14j); the companion's vectors carried errors of 1e-7 and
+    // the pair came back as w = +-5.1e-9
+    let model = Model::new(
+        Lattice::sc(),
+        ContactLaw::nondimensional(3.0, 0.0, 0.5).unwrap(),
+        2.0,
+    )
+    .unwrap();
+    let k = [2.0 * std::f64::consts::PI / 3.0, h, h];
+    for path in [PathChoice::Auto, PathChoice::Dense] {
+        let mut s = BlochSolver::new(model.clone()).unwrap();
+        s.path = path;
+        let p = s.solve(k, None).unwrap();
+        assert!(p.verified, "{path:?}");
+        for r in p.all_roots() {
+            assert!(
+                r.omega.norm() <= 1e-12 || r.omega.norm() > 1e-3,
+                "{path:?}: root {}",
+                r.omega
+            );
+        }
+    }
 }
 
 // ---------------------------------------------------------------- physical unit scales

@@ -333,8 +333,10 @@ fn snap_free_modes(q: &BlochQep, modes: &mut [RawMode]) {
         if cabs(m.slow.0) == 0.0 && cabs(m.fast.0) == 0.0 {
             continue;
         }
-        if is_free_root(q, m.slow.0, &m.slow.1) && is_free_root(q, m.fast.0, &m.fast.1) {
-            let x = m.slow.1;
+        if let (Some(x), Some(_)) = (
+            free_vector(q, m.slow.0, &m.slow.1),
+            free_vector(q, m.fast.0, &m.fast.1),
+        ) {
             *m = RawMode {
                 slow: (ZERO, x),
                 fast: (ZERO, x),
@@ -345,17 +347,51 @@ fn snap_free_modes(q: &BlochQep, modes: &mut [RawMode]) {
     }
 }
 
-/// Whether root `l` with vector `x` is a free mode's w = 0 found as a tiny root: |l| below
-/// 1e-6 of the frequency scale and both factor forms of x zero to rounding.
-fn is_free_root(q: &BlochQep, l: C64, x: &CVec6) -> bool {
+/// The free-mode vector of root `l` with vector `x`, if it is a free mode's w = 0 found as a
+/// tiny root: |l| below 1e-6 of the frequency scale, and x (or its projection onto the null
+/// space of K + D, which keeps at least 0.9 of it) with both factor forms zero to rounding.
+/// The projection matters where the pair is only nearly defective: SC at rK = 0, zeta 3 and
+/// R k = (2 pi / 3, pi / 2, pi / 2) in double precision, where the companion's vectors of
+/// the pair w = +-5.1e-9 carry errors of 1e-7 (true roots 0 and 3e-14j).
+fn free_vector(q: &BlochQep, l: C64, x: &CVec6) -> Option<CVec6> {
     let scale: f64 = (0..6)
         .map(|i| (q.stiffness[i][i] + q.damping[i][i]) / q.m[i])
         .sum();
-    if cabs(l) > 1e-6 * scale.sqrt() {
-        return false;
+    if scale == 0.0 || cabs(l) > 1e-6 * scale.sqrt() {
+        return None;
     }
-    let (d, k) = q.damping_stiffness_forms(x);
-    d + k <= FREE_FORM * scale * q.mass_form(x)
+    let null = |y: &CVec6| {
+        let (d, k) = q.damping_stiffness_forms(y);
+        d + k <= FREE_FORM * scale * q.mass_form(y)
+    };
+    if null(x) {
+        return Some(*x);
+    }
+    let sm: [f64; 6] = q.m.map(|v| 1.0 / v.sqrt());
+    let a: [[f64; 6]; 6] = std::array::from_fn(|i| {
+        std::array::from_fn(|j| sm[i] * (q.stiffness[i][j] + q.damping[i][j]) * sm[j])
+    });
+    let (mu, v) = jacobi6(a);
+    let mut p = [ZERO; 6];
+    for j in 0..6 {
+        if mu[j] > 1e-10 * mu[5] {
+            break;
+        }
+        // M-orthonormal y_j = M^-1/2 v_j
+        let y: CVec6 = real6(|i| sm[i] * v[i][j]);
+        if !null(&y) {
+            continue;
+        }
+        let c: C64 = (0..6).map(|i| y[i] * q.m[i] * x[i]).sum();
+        for i in 0..6 {
+            p[i] += c * y[i];
+        }
+    }
+    if q.mass_form(&p) < 0.81 * q.mass_form(x) || !null(&p) {
+        return None;
+    }
+    normalize(&mut p);
+    Some(p)
 }
 
 /// Factor forms (x^H (K + D) x relative to the scale and x^H M x) below which a vector is an
@@ -550,7 +586,22 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     for (l, x) in pairs {
         let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
         normalize(&mut x6);
-        if refine && (cabs(l) <= ZERO_ROOT * rho || is_free_root(q, l, &x6)) {
+        let free = if refine && cabs(l) > ZERO_ROOT * rho {
+            free_vector(q, l, &x6)
+        } else {
+            None
+        };
+        if let Some(y) = free {
+            // a free mode's root (see free_vector): exactly 0, with the clean null vector
+            if l.im >= 0.0 {
+                reals.push((C64::new(0.0, 0.0), y));
+                if l.im > 0.0 {
+                    reals.push((C64::new(0.0, 0.0), conj6(&y)));
+                }
+            }
+            continue;
+        }
+        if refine && cabs(l) <= ZERO_ROOT * rho {
             // a zero root (free rotations at rK = 0, free modes): the companion returns a
             // repeated 0 as roots of size eps rho, some of them complex; exactly 0, its
             // vectors rebuilt by refine_real_clusters where they are inexact
