@@ -501,6 +501,7 @@ pub fn solve_modes(
         .filter(|m| m.omega.norm() != 0.0 && m.omega.norm() <= ZERO_ROOT_TOL)
         .count();
     if simple_zeros >= sol.block.max(1)
+        && sol.path == ModePath::ShiftInvertQep
         && sol.max_dim < 2 * mat.n
         && 2 * mat.n <= WHOLE_SPACE_RETRY
         && o.max_dim.is_none_or(|d| d < 2 * mat.n)
