@@ -1596,8 +1596,10 @@ fn solve_proportional(
                 let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();
                 d.sort_by(f64::total_cmp);
                 let mut p = o.nev.min(d.len().max(1));
-                while p < d.len()
-                    && ((d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] || d[p] <= ZERO_ROOT_TOL)
+                // an absolute slack here only makes more Ritz values converge (unrefined
+                // mechanisms scatter by ~1e-8: without it BCC 4x3x4's third H-point
+                // counter-rotation was cut from the zero cluster of K + D)
+                while p < d.len() && (d[p] - d[p - 1]).abs() <= o.cluster_tol * d[p] + ZERO_ROOT_TOL
                 {
                     p += 1;
                 }
