@@ -443,3 +443,44 @@ fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
     });
     assert_eq!(high, (4, 4));
 }
+
+/// rK = rD = zeta = 0 on SC: every rotation and whole lines of translations are free, the
+/// Krylov space exhausts itself, and the random vectors that replace dependent ones (outside
+/// the operator's range) came back as roots w = +-1.7e7j in the window 0:0.2. Genuine Ritz
+/// values are bounded below by 1 / (mu_max + |sigma|); the huge zero cluster itself is still
+/// cut (a known limitation, which the solver's note names).
+#[test]
+fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
+    let m = Model::new(
+        Lattice::sc(),
+        ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap(),
+        0.4,
+    )
+    .unwrap();
+    let block = Block::uniform(&m.lattice, [2, 2, 4], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: 0.1,
+        window: Some((0.0, 0.2)),
+        proportional: m.law.proportional_factor(),
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let bound = mat.root_bound();
+    for md in &sol.modes {
+        assert!(md.omega.norm() <= bound, "root {} beyond {bound}", md.omega);
+        assert!(
+            md.backward_error <= 1e-12,
+            "{}: {:e}",
+            md.omega,
+            md.backward_error
+        );
+    }
+    let v = validate_periodic(&m, &block, &mat, &sol, Searched::Window(0.0, 0.2)).unwrap();
+    assert!(v.max_rel_error <= 1e-12, "{:e}", v.max_rel_error);
+    assert!(sol
+        .messages
+        .iter()
+        .any(|t| t.contains("it may have more members")));
+}

@@ -471,23 +471,14 @@ pub fn solve_modes(
         // target 1, nev 8, after 300 restarts) is solved in the whole Krylov space, where the
         // Rayleigh-Ritz step is exact
         Err(Error::Numerical(e))
-            if e.contains("did not converge")
-                && 2 * mat.n <= WHOLE_SPACE_RETRY
-                && o.max_dim.is_none_or(|d| d < 2 * mat.n) =>
+            if e.contains("did not converge") && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY) =>
         {
             let m = format!(
                 "the restarted iteration did not converge ({e}); the block is small, so it \
                  was repeated in the whole space (subspace {})",
                 2 * mat.n
             );
-            log(&m);
-            let whole = ModeOptions {
-                max_dim: Some(2 * mat.n),
-                ..o.clone()
-            };
-            let mut sol = solve_sparse(mat, &whole, &mut log)?;
-            sol.messages.insert(0, m);
-            sol
+            solve_whole_space(mat, o, Vec::new(), m, &mut log)?
         }
         r => r?,
     };
@@ -503,8 +494,7 @@ pub fn solve_modes(
     if simple_zeros >= sol.block.max(1)
         && sol.path == ModePath::ShiftInvertQep
         && sol.max_dim < 2 * mat.n
-        && 2 * mat.n <= WHOLE_SPACE_RETRY
-        && o.max_dim.is_none_or(|d| d < 2 * mat.n)
+        && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY)
     {
         let m = format!(
             "{simple_zeros} simple roots w = 0 (K U = 0, D U != 0) filled the Krylov block, so \
@@ -512,13 +502,7 @@ pub fn solve_modes(
              (subspace {})",
             2 * mat.n
         );
-        log(&m);
-        let whole = ModeOptions {
-            max_dim: Some(2 * mat.n),
-            ..o.clone()
-        };
-        sol = solve_sparse(mat, &whole, &mut log)?;
-        sol.messages.insert(0, m);
+        sol = solve_whole_space(mat, o, Vec::new(), m, &mut log)?;
     }
     // say what the options mean for the answer, rather than leave it implicit
     sol.messages.extend(window_note);
@@ -541,10 +525,7 @@ pub fn solve_modes(
             0.5 * dmax
         };
         let short = |sol: &ModeSolution| bound > reached(sol) * (1.0 + 1e-6) + 1e-12;
-        if short(&sol)
-            && sol.max_dim < 2 * mat.n
-            && 2 * mat.n <= WHOLE_SPACE_WINDOW
-            && o.max_dim.is_none_or(|d| d < 2 * mat.n)
+        if short(&sol) && sol.max_dim < 2 * mat.n && whole_space_allowed(mat, o, WHOLE_SPACE_WINDOW)
         {
             let m = format!(
                 "the window's search reached Im w = {:.3e}, and the damping allows roots in the \
@@ -553,15 +534,8 @@ pub fn solve_modes(
                 reached(&sol),
                 2 * mat.n
             );
-            log(&m);
-            let whole = ModeOptions {
-                max_dim: Some(2 * mat.n),
-                ..o.clone()
-            };
             let notes = std::mem::take(&mut sol.messages);
-            sol = solve_sparse(mat, &whole, &mut log)?;
-            sol.messages.splice(0..0, notes);
-            sol.messages.push(m);
+            sol = solve_whole_space(mat, o, notes, m, &mut log)?;
         } else if short(&sol) && sol.max_dim < 2 * mat.n {
             let m = format!(
                 "the window's search reached Im w = {:.3e}, but the damping allows roots with \
@@ -622,6 +596,31 @@ const WHOLE_SPACE_WINDOW: usize = 1200;
 
 /// Blocks of at most this many roots (2 x DOF) retry a failed iteration in the whole space.
 const WHOLE_SPACE_RETRY: usize = 2400;
+
+/// Whether a block of 2n roots may be solved in the whole Krylov space: at most `limit` roots,
+/// and no subspace size of the user's that already says otherwise.
+fn whole_space_allowed(mat: &Matrices, o: &ModeOptions, limit: usize) -> bool {
+    2 * mat.n <= limit && o.max_dim.is_none_or(|d| d < 2 * mat.n)
+}
+
+/// The sparse solve in the whole Krylov space (its Rayleigh-Ritz step exact), after the
+/// notes of the earlier round (`notes`) and with `why` among the messages.
+fn solve_whole_space(
+    mat: &Matrices,
+    o: &ModeOptions,
+    notes: Vec<String>,
+    why: String,
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    log(&why);
+    let whole = ModeOptions {
+        max_dim: Some(2 * mat.n),
+        ..o.clone()
+    };
+    let mut sol = solve_sparse(mat, &whole, log)?;
+    sol.messages.splice(0..0, notes.into_iter().chain([why]));
+    Ok(sol)
+}
 
 /// The sparse paths: proportional (real symmetric Lanczos) where it applies, else the QEP.
 fn solve_sparse(
@@ -1576,11 +1575,21 @@ fn solve_proportional(
             mu
         }
     };
+    // every genuine theta = 1 / (mu - sigma) has |theta| >= 1 / (mu_max + |sigma|); far
+    // smaller Ritz values belong to directions outside the operator's range (random vectors
+    // that replace dependent ones in an exhausted space, SC 2x2x4 at rK = rD = zeta = 0:
+    // "roots" w = +-1.7e7j in the window 0:0.2) and are no roots
+    let theta_min = 0.5 / (mat.root_bound().powi(2) + sigma.abs());
+    let genuine = |th: c64| th.norm() >= theta_min;
     let required = |th: &[c64]| {
         // roots of the leading mus; the set needed is every mu whose roots can be nearer
         // than the wanted ones: |mu - sigma| <= max over the circle |w - w0| = d* of
         // |mu(w) - sigma| (maximum modulus)
-        let mus: Vec<f64> = th.iter().map(|&t| mu_from(t)).collect();
+        let mus: Vec<f64> = th
+            .iter()
+            .filter(|&&t| genuine(t))
+            .map(|&t| mu_from(t))
+            .collect();
         let roots: Vec<C64> = mus.iter().flat_map(|&m| proportional_roots(m, c)).collect();
         let centre_c = C64::new(centre, 0.0);
         let dstar = match o.window {
@@ -1677,6 +1686,9 @@ fn solve_proportional(
     let mut ws = Vec::new();
     let mut owner = Vec::new();
     for (j, &th) in out.values.iter().enumerate() {
+        if !genuine(th) {
+            continue;
+        }
         let mut mu = mu_from(th);
         // a small mu (a mechanism: another zero mode) carries the Ritz value's absolute error
         // of about eps |sigma|, which w = sqrt(mu) would turn into sqrt(eps); the Rayleigh
