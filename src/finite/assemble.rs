@@ -168,29 +168,24 @@ impl Matrices {
     /// product, so |lambda| <= d + sqrt(k), and Gershgorin bounds both by the largest row sum
     /// of |M^-1/2 A M^-1/2|.
     pub fn root_bound(&self) -> f64 {
-        let row = |val: &[f64]| {
-            (0..self.n)
-                .map(|j| {
-                    (self.col_ptr[j]..self.col_ptr[j + 1])
-                        .map(|idx| {
-                            val[idx].abs() / (self.mass[j] * self.mass[self.row_idx[idx]]).sqrt()
-                        })
-                        .sum::<f64>()
-                })
-                .fold(0.0, f64::max)
-        };
-        row(&self.d) + row(&self.k).sqrt()
+        self.scaled_row_bound(&self.d) + self.scaled_row_bound(&self.k).sqrt()
     }
 
     /// Gershgorin bound on the largest eigenvalue of M^-1/2 D M^-1/2: every root has
     /// Im w <= this bound, and an underdamped one (w = (j d +- sqrt(4 m k - d^2)) / 2m with
     /// the Rayleigh quotients m, d, k of its vector) Im w = d / 2m <= half of it.
     pub fn damping_bound(&self) -> f64 {
+        self.scaled_row_bound(&self.d)
+    }
+
+    /// Largest absolute row sum of M^-1/2 A M^-1/2 for A with the values `val` on the shared
+    /// pattern (a Gershgorin bound on its spectral radius).
+    fn scaled_row_bound(&self, val: &[f64]) -> f64 {
         (0..self.n)
             .map(|j| {
                 (self.col_ptr[j]..self.col_ptr[j + 1])
                     .map(|idx| {
-                        self.d[idx].abs() / (self.mass[j] * self.mass[self.row_idx[idx]]).sqrt()
+                        val[idx].abs() / (self.mass[j] * self.mass[self.row_idx[idx]]).sqrt()
                     })
                     .sum::<f64>()
             })
