@@ -896,7 +896,10 @@ fn free_block_rigid_rotations_are_exact_zeros_on_both_paths() {
             "{:?}",
             sol.messages
         );
-        let zeros = zeros_exact_and_rest_on_dense(&mat, &sol, 1e-12, &format!("{:?}", sol.path));
+        // the other modes converge to the tolerance 1e-10 of the Ritz residual (backward
+        // errors about 1e-12); before the guard only had to prove its gap they were
+        // overconverged to 4e-13
+        let zeros = zeros_exact_and_rest_on_dense(&mat, &sol, 1e-11, &format!("{:?}", sol.path));
         assert_eq!(zeros, 12);
     }
 }
@@ -1137,4 +1140,46 @@ fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
         assert!(near <= 1e-6, "{} off by {near:e}", m.omega);
     }
     assert!((dense[n] - w0).norm() > (dense[n - 1] - w0).norm() * (1.0 + 1e-6));
+}
+
+/// The guard Ritz value behind the wanted set only has to prove its gap. FCC 3x2x2
+/// (periodic, free, periodic) at zeta 1, rK 0.3, rD 0.5, target 4, nev 8: the wanted set is
+/// two roots at distance 3.687 and the six zeros at distance 4; the guard is one of many slow
+/// overdamped roots at distance 4.011, which did not converge to the tolerance in 300
+/// restarts (the block was then solved in the whole space). Now it is accepted once its
+/// residual is below a tenth of its relative gap, and the set is the dense spectrum's.
+#[test]
+fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
+    let law = ContactLaw::nondimensional(1.0, 0.3, 0.5).unwrap();
+    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::new(
+        &model.lattice,
+        [3, 2, 2],
+        [Boundary::Periodic, Boundary::Free, Boundary::Periodic],
+    )
+    .unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    let sol = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
+    assert!(
+        !sol.messages.iter().any(|m| m.contains("whole space")),
+        "{:?}",
+        sol.messages
+    );
+    assert!(sol.restarts < 200, "{} restarts", sol.restarts);
+    assert_eq!(sol.modes.len(), 8);
+    let zeros = zeros_exact_and_rest_on_dense(&mat, &sol, 1e-11, "near-tie guard");
+    assert_eq!(zeros, 6);
+    // the two others are the dense spectrum's nearest non-zero roots
+    let dense = dense_roots(&mat).unwrap();
+    let mut d: Vec<f64> = dense
+        .iter()
+        .filter(|(w, _)| w.norm() >= 1e-4)
+        .map(|(w, _)| (w - C64::new(4.0, 0.0)).norm())
+        .collect();
+    d.sort_by(f64::total_cmp);
+    for m in sol.modes.iter().filter(|m| m.omega.norm() > 0.0) {
+        let dm = (m.omega - C64::new(4.0, 0.0)).norm();
+        assert!((dm - d[0]).abs() <= 1e-9 * d[0], "{dm} vs {}", d[0]);
+    }
+    assert!(d[1] - d[0] <= 1e-9 * d[0] && d[2] > 4.0, "{:?}", &d[..3]);
 }

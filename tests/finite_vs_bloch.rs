@@ -484,3 +484,71 @@ fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
         .iter()
         .any(|t| t.contains("it may have more members")));
 }
+
+/// Roots exactly as far from the target as the deflated zeros tie with them and are
+/// selected with them, so their whole cluster must converge. BCC 4x3x4 at zeta 3, rK 0.3,
+/// rD 0, target 0.5, nev 16 (a random scan, session 6): four roots nearer than 0, the twelve
+/// zeros at distance 0.5, and four roots at w = 1, also at 0.5; one of those came back (as
+/// the iteration's guard) and three were missing.
+#[test]
+fn roots_tying_with_the_deflated_zeros_come_back_whole() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::bcc(),
+        cells: [4, 3, 4],
+        law: (3.0, 0.3, 0.0, 0.4),
+        target: 0.5,
+        nev: 16,
+        window: None,
+        general: false,
+    });
+    assert_eq!((modes, required), (20, 20));
+}
+
+/// A group of close clusters larger than the block: FCC 6^3 periodic at rK = 0 has two
+/// 24-fold clusters 1 % apart behind the twelve roots nearest w = 1, and with block 24 one new
+/// value converged every 20-40 restarts (an error after 300 restarts, 49 s). A stagnating
+/// iteration now doubles its block (to 48) and converges; the set validates completely.
+#[test]
+fn a_stagnating_iteration_grows_its_block_and_converges() {
+    let law = ContactLaw::nondimensional(0.05, 0.0, 0.5).unwrap();
+    let m = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&m.lattice, [6, 6, 6], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: 1.0,
+        nev: 20,
+        proportional: m.law.proportional_factor(),
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    assert_eq!(sol.block, 48);
+    assert!(
+        sol.messages.iter().any(|m| m.contains("block grown to 48")),
+        "{:?}",
+        sol.messages
+    );
+    assert_eq!(sol.modes.len(), 36);
+    let v = validate_periodic(&m, &block, &mat, &sol, Searched::Target(1.0)).unwrap();
+    assert!(v.missing.is_empty(), "missing {:?}", v.missing);
+    assert!(v.max_rel_error <= 1e-12, "{}", v.max_rel_error);
+}
+
+/// Vectors of a cluster carry its nearly degenerate neighbours at residual / gap (1e-5 here),
+/// which the rotation into Bloch waves must not take for a Bloch wave of its own. SC 2x4x3 at
+/// zeta 1e-6, rK 2, rD 0.5, Q 2, target 2, nev 30: TO and LA roots at kz = +-pi/3 lie 1.3e-6
+/// apart (relative); a third amplitude at +pi/3 took the place of one at -pi/3 (a random scan,
+/// session 6), which validation then counted missing.
+#[test]
+fn contamination_from_a_nearly_degenerate_cluster_is_no_bloch_wave() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::sc(),
+        cells: [2, 4, 3],
+        law: (1e-6, 2.0, 0.5, 2.0),
+        target: 2.0,
+        nev: 30,
+        window: None,
+        general: false,
+    });
+    assert_eq!((modes, required), (30, 30));
+}

@@ -239,6 +239,9 @@ fn split_repeated(members: &[usize], vectors: &[Vec<[C64; 6]>]) -> (Vec<usize>, 
     (firsts, singles)
 }
 
+/// Relative size below which a member's amplitude at k adds no new Bloch wave.
+const AMPLITUDE_RANK: f64 = 1e-3;
+
 /// Rotates the span of the `members` into pure Bloch waves: the total weight per k, then as
 /// many Bloch waves per k as the members carry. Returns the rotated modes and whether there
 /// are as many as members.
@@ -295,7 +298,11 @@ fn rotate_cluster(
                 .map(|t| mass[t] * a[t].norm_sqr())
                 .sum::<f64>()
                 .sqrt();
-            if nrm > 1e-5 * scale && amps.len() < 6 {
+            // a direction carried at 1e-5 is contamination from a nearly degenerate cluster
+            // (vectors are accurate to residual / gap: SC 2x4x3 at zeta 1e-6, rK 2, rD 0.5,
+            // Q 2: TO and LA roots at kz = +-pi/3 apart by 1.3e-6 relative; a third
+            // amplitude at +pi/3 took the place of one at -pi/3, which was then missing)
+            if nrm > AMPLITUDE_RANK * scale && amps.len() < 6 {
                 amps.push(a.map(|v| v / nrm));
             }
         }

@@ -20,7 +20,9 @@
 use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
 use crate::finite::frontal::{FrontalLu, Ordering};
-use crate::qep::shift_invert::{block_krylov_schur, KrylovOptions, KrylovProgress};
+use crate::qep::shift_invert::{
+    block_krylov_schur, KrylovOptions, KrylovProgress, Wanted, STALL_RESTARTS,
+};
 use crate::qep::{lambda_from_omega, omega_from_lambda};
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat, MatRef};
@@ -373,6 +375,21 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     y
 }
 
+/// Largest block a stagnating iteration may grow to: [`AUTO_MAX_BLOCK`] unless the user set
+/// the block.
+fn max_block(o: &ModeOptions, b: usize) -> usize {
+    if o.block.is_some() {
+        b
+    } else {
+        AUTO_MAX_BLOCK.max(b)
+    }
+}
+
+/// The block a stagnating iteration grows to by default: twice the largest default block,
+/// the order of the cubic point group (FCC 6^3 periodic at rK = 0, target 1, nev 20: error
+/// after 300 restarts, 49 s, with block 24; 7.5 s with 48).
+const AUTO_MAX_BLOCK: usize = 48;
+
 /// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
 /// clusters are completed by the verification pass of the Krylov iteration).
 fn default_block(o: &ModeOptions) -> usize {
@@ -705,11 +722,43 @@ fn wide_note(n: usize, wanted: usize) -> String {
     )
 }
 
+/// Safety factor on the guard's gap: the guard's residual (relative to |theta|) bounds the
+/// error of its distance from the shift relative to that distance, up to the condition
+/// number of the eigenvalue; a quarter of the gap allows a condition number of 4. (A guard
+/// inside a tight group of distinct roots has a Ritz vector that mixes them, and its
+/// residual stagnates near the group's spread: 4e-4 against a gap of 2.8e-3 in the case of
+/// [`guard_tol`], where a tenth of the gap was never reached.)
+const GUARD_GAP_FRACTION: f64 = 0.25;
+
+/// The guard need not converge further than this, whatever its gap: at this residual the
+/// Krylov space has resolved the spectrum out to the guard.
+const GUARD_TOL_MAX: f64 = 1e-3;
+
+/// The residual the guard must reach to prove that it lies beyond the wanted radius `d_w`
+/// (its Ritz value is at distance `d_g`): a fraction of the relative gap 1 - d_w / d_g.
+/// Before, the guard had to converge to the tolerance like a wanted value, which inside a
+/// near-tie it may never do (FCC 3x2x2, periodic, free, periodic, zeta 1, rK 0.3, rD 0.5,
+/// target 4, nev 8: the guard was one of many slow overdamped roots near w = 0.3025j, 0.28 %
+/// further than the zeros at the wanted radius, and 300 restarts did not converge it).
+/// A guard nearer than this (relative) to the wanted radius converges fully: it may be
+/// selected as a tie, and the gap it proves is below what a loose Ritz value resolves.
+const GUARD_MIN_GAP: f64 = 1e-6;
+
+fn guard_tol(d_w: f64, d_g: f64) -> f64 {
+    let gap = 1.0 - d_w / d_g;
+    if d_g.is_finite() && gap > GUARD_MIN_GAP {
+        (GUARD_GAP_FRACTION * gap).min(GUARD_TOL_MAX)
+    } else {
+        0.0
+    }
+}
+
 /// Leading Ritz values (ws, nearest the target first) that must converge: the wanted set,
-/// extended over the cluster it cuts, and one guard. `zeros` deflated exact roots w = 0 take
-/// part in the final selection: where they and the roots nearer the target than 0 fill the
-/// wanted set, only those nearer ones (and the guard) are needed.
-fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> usize {
+/// extended over the cluster it cuts, and one guard, which needs only to prove its gap
+/// ([`guard_tol`]). `zeros` deflated exact roots w = 0 take part in the final selection:
+/// where they and the roots nearer the target than 0 fill the wanted set, only those nearer
+/// ones (and the guard) are needed.
+fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
     let w0 = C64::new(o.target, 0.0);
     match o.window {
         Some((a, b)) => {
@@ -722,18 +771,30 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> usize {
                 .fold(0.0, f64::max);
             let reach = h.hypot(im_max) * (1.0 + 1e-9);
             let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
-            last.map_or(1, |l| l + 2)
+            match last {
+                None => Wanted::strict(1),
+                Some(l) => Wanted {
+                    count: l + 2,
+                    guard_tol: ws
+                        .get(l + 1)
+                        .map_or(0.0, |g| guard_tol(reach, (g - c).norm())),
+                },
+            }
         }
         None => {
+            let dist = |w: &C64| (w - w0).norm();
             let mut nev = o.nev;
+            // the wanted radius where the zeros complete the wanted set
+            let mut zero_radius = None;
             if zeros > 0 && o.target != 0.0 {
                 let d0 = o.target.abs();
-                let near = ws.iter().take_while(|w| (*w - w0).norm() < d0).count();
+                let near = ws.iter().take_while(|w| dist(w) < d0).count();
                 // the nev nearest overall: the Ritz roots nearer than 0, then the zeros, then
                 // the Ritz roots beyond
                 nev = if near >= o.nev {
                     o.nev
                 } else if near + zeros >= o.nev {
+                    zero_radius = Some(d0);
                     near.max(1)
                 } else {
                     o.nev - zeros
@@ -743,7 +804,23 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> usize {
             while p < ws.len() && same_cluster(ws[p - 1], ws[p], w0, o) {
                 p += 1;
             }
-            p + 1
+            if let Some(d0) = zero_radius {
+                // roots as far from the target as the zeros tie with them and are selected
+                // (BCC 4x3x4 at zeta 3, rK 0.3, rD 0, target 0.5, nev 16: the four roots at
+                // w = 1 tie with the twelve zeros; one came back, as the guard)
+                while p < ws.len() && (dist(&ws[p]) - d0).abs() <= o.cluster_tol * d0 {
+                    p += 1;
+                }
+            }
+            let d_w = ws
+                .get(p - 1)
+                .map(dist)
+                .unwrap_or(0.0)
+                .max(zero_radius.unwrap_or(0.0));
+            Wanted {
+                count: p + 1,
+                guard_tol: ws.get(p).map_or(0.0, |g| guard_tol(d_w, dist(g))),
+            }
         }
     }
 }
@@ -1074,6 +1151,7 @@ fn iterate_qep(
     let want0 = o.nev.max(1);
     let kopts = KrylovOptions {
         block: b,
+        max_block: max_block(o, b),
         max_dim: default_max_dim(o, b, want0),
         tol: o.tol,
         max_restarts: o.max_restarts,
@@ -1139,6 +1217,7 @@ fn iterate_qep(
     };
     let mut last = Instant::now();
     let mut wide = false;
+    let mut grown = b;
     let out = block_krylov_schur(
         2 * n,
         op,
@@ -1146,6 +1225,16 @@ fn iterate_qep(
         at_risk,
         &kopts,
         |p: &KrylovProgress| {
+            if p.block > grown {
+                grown = p.block;
+                let m = format!(
+                    "no new mode converged in {STALL_RESTARTS} restarts (a group of close \
+                     clusters larger than the block): block grown to {}",
+                    p.block
+                );
+                log(&m);
+                messages.push(m);
+            }
             if !wide && p.wanted > wide_set(n) {
                 let m = wide_note(n, p.wanted);
                 log(&m);
@@ -1516,6 +1605,10 @@ fn solve_proportional(
     let want0 = o.nev.max(1);
     let kopts = KrylovOptions {
         block: b,
+        // the block stays fixed: growing it in the nearly exhausted space of FCC 2^3 at
+        // rK = rD = 0 (96 free rotations, a 32-fold cluster) cost the modes a factor of 10 in
+        // backward error (1e-12 to 1.2e-11), and no stagnating Hermitian case is known
+        max_block: b,
         max_dim: default_max_dim(o, b, want0),
         tol: o.tol,
         max_restarts: o.max_restarts,
@@ -1634,10 +1727,12 @@ fn solve_proportional(
             .take_while(|&&m| (m - sigma).abs() <= reach)
             .count();
         let needed_nev = o.nev.div_ceil(2).max(1);
-        (cnt + 1)
-            .max(needed_nev + 1)
-            .min(th.len().max(1))
-            .max(if cnt == th.len() { th.len() + 1 } else { 0 })
+        Wanted::strict(
+            (cnt + 1)
+                .max(needed_nev + 1)
+                .min(th.len().max(1))
+                .max(if cnt == th.len() { th.len() + 1 } else { 0 }),
+        )
     };
     let at_risk = |th: &[c64]| {
         let mus: Vec<C64> = th.iter().map(|&t| C64::new(mu_from(t), 0.0)).collect();

@@ -41,7 +41,14 @@ pub struct KrylovOptions {
     /// space: its Rayleigh-Ritz step is exact, and no vector is spent on the deflated part,
     /// whose zero Ritz values would map to infinite roots.
     pub rank: Option<usize>,
+    /// Largest block the iteration may grow to when it stagnates (see
+    /// [`block_krylov_schur`]); at most `block` means the block is fixed.
+    pub max_block: usize,
 }
+
+/// Restarts without a new converged wanted value after which the block grows (when
+/// `max_block` allows).
+pub const STALL_RESTARTS: usize = 20;
 
 impl Default for KrylovOptions {
     fn default() -> Self {
@@ -54,6 +61,7 @@ impl Default for KrylovOptions {
             real_start: false,
             seed: 0x5eed_1234_abcd_0001,
             rank: None,
+            max_block: 0,
         }
     }
 }
@@ -69,6 +77,8 @@ pub struct KrylovProgress {
     /// Operator applications (columns).
     pub applications: usize,
     pub subspace: usize,
+    /// Current block size (it grows when the iteration stagnates).
+    pub block: usize,
 }
 
 /// Converged Ritz pairs, leading first (largest |theta|).
@@ -347,21 +357,51 @@ fn orthonormalize(
     (q, r)
 }
 
+/// How many leading Ritz values must converge, as [`block_krylov_schur`]'s `required`
+/// returns it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wanted {
+    /// Leading Ritz values (by decreasing |theta|) that must converge.
+    pub count: usize,
+    /// A looser residual tolerance the last of them may meet instead of the iteration's:
+    /// a guard value that only has to prove the gap behind the wanted set needs an error
+    /// bound below that gap, not full accuracy (0 where it must converge like the others).
+    pub guard_tol: f64,
+}
+
+impl Wanted {
+    /// `count` values, all to the iteration's tolerance.
+    pub fn strict(count: usize) -> Self {
+        Self {
+            count,
+            guard_tol: 0.0,
+        }
+    }
+}
+
 /// Finds the leading eigenpairs (largest |theta|) of `op` on C^dim.
 ///
 /// `required(thetas)` receives the current Ritz values sorted by decreasing |theta| and
 /// returns how many leading ones must converge (the caller extends its count to whole
-/// clusters and a guard). It is called after every Rayleigh-Ritz step.
+/// clusters and a guard, and may let the guard converge only as far as its gap needs). It is
+/// called after every Rayleigh-Ritz step.
 ///
 /// `at_risk(values)` is asked about the converged wanted set; when it says a cluster may be
 /// incomplete (typically: a cluster as large as the block), the converged vectors are locked
 /// and the iteration goes on from a fresh random block orthogonal to them, so that members a
 /// block Krylov space of this size cannot hold are found too. This repeats while it finds
 /// new wanted values (at most 4 times).
+///
+/// A group of close clusters larger than the block converges a vector at a time (FCC 6^3
+/// periodic at rK = 0: two 24-fold clusters 1 % apart behind the wanted set, one new value
+/// every 20-40 restarts with block 24). When no new wanted value has converged for
+/// [`STALL_RESTARTS`] restarts, the block doubles (up to `max_block`): random vectors,
+/// orthogonalised, join the residual block with zero coefficients in the Krylov relation,
+/// which therefore still holds.
 pub fn block_krylov_schur(
     dim: usize,
     mut op: impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
-    mut required: impl FnMut(&[c64]) -> usize,
+    mut required: impl FnMut(&[c64]) -> Wanted,
     mut at_risk: impl FnMut(&[c64]) -> bool,
     opts: &KrylovOptions,
     mut progress: impl FnMut(&KrylovProgress),
@@ -372,7 +412,7 @@ pub fn block_krylov_schur(
     // the dimension of the space the operator acts on: less than the vectors' length where
     // deflated directions are projected out (where the operator is zero)
     let space = opts.rank.unwrap_or(dim).clamp(1, dim);
-    let b = opts.block.clamp(1, space);
+    let mut b = opts.block.clamp(1, space);
     let mut cap = opts.max_dim.max(3 * b).min(space);
     let mut rng = Rng(opts.seed | 1);
     let mut v = Mat::<c64>::zeros(dim, cap);
@@ -402,6 +442,9 @@ pub fn block_krylov_schur(
     let mut prof = [0.0f64; 4];
     let mut verifications = 0usize;
     let mut verified_take = 0usize;
+    // the most wanted values converged so far, and the restart at which that count last grew
+    let mut best_converged = 0usize;
+    let mut last_progress = 0usize;
     loop {
         // expand
         // a subspace as large as the whole space takes a last partial block (then the
@@ -502,15 +545,24 @@ pub fn block_krylov_schur(
             res[pos] = r / (ny * vals[i].norm().max(f64::MIN_POSITIVE));
         }
         prof[2] += tp.elapsed().as_secs_f64();
-        let want = required(&sorted).max(1);
-        let converged = res.iter().take_while(|&&r| r <= opts.tol).count();
+        let wanted = required(&sorted);
+        let want = wanted.count.max(1);
+        let mut converged = res.iter().take_while(|&&r| r <= opts.tol).count();
+        if converged + 1 == want && want <= k && res[want - 1] <= wanted.guard_tol {
+            converged = want;
+        }
         progress(&KrylovProgress {
             restart,
             converged,
             wanted: want,
             applications,
             subspace: k,
+            block: b,
         });
+        if converged.min(want) > best_converged {
+            best_converged = converged.min(want);
+            last_progress = restart;
+        }
         let done = (converged >= want && want <= k) || nv == k;
         if done
             && nv > k
@@ -579,6 +631,44 @@ pub fn block_krylov_schur(
             )));
         }
         restart += 1;
+        if restart - last_progress >= STALL_RESTARTS && b < opts.max_block && nv < space {
+            // stagnation: double the block (the new residual vectors have zero coefficients)
+            let extra = (2 * b).min(opts.max_block).min(space) - b;
+            let extra = extra.min(space - nv);
+            let need = nv + extra;
+            if need + 2 * (b + extra) > cap && cap < space {
+                let new_cap = (need + 2 * (b + extra))
+                    .max(want + 3 * (b + extra))
+                    .min(space);
+                let mut v2 = Mat::<c64>::zeros(dim, new_cap);
+                v2.as_mut()
+                    .subcols_mut(0, nv)
+                    .copy_from(v.as_ref().subcols(0, nv));
+                let mut h2 = Mat::<c64>::zeros(new_cap, new_cap);
+                h2.as_mut()
+                    .submatrix_mut(0, 0, nv, k)
+                    .copy_from(h.as_ref().submatrix(0, 0, nv, k));
+                v = v2;
+                h = h2;
+                cap = new_cap;
+            }
+            if extra > 0 && need <= cap {
+                let mut fresh = random_block(dim, extra, &mut rng, opts.real_start);
+                if whole {
+                    fresh = op(fresh.as_ref())?;
+                }
+                let scale: Vec<f64> = (0..extra).map(|j| col_norm(fresh.as_ref(), j)).collect();
+                let vv = v.as_ref().subcols(0, nv);
+                project_out(vv, &mut fresh);
+                let (q, _) = orthonormalize(vv, fresh, &scale, &mut rng, opts.real_start);
+                v.as_mut().subcols_mut(nv, extra).copy_from(&q);
+                // H rows of the new vectors stay zero: Op V_k has no component along them
+                nv += extra;
+                b += extra;
+                last_progress = restart;
+            }
+        }
+        let hr = h.as_ref().submatrix(k, 0, nv - k, k).to_owned();
         let bb = nv - k;
         // grow the subspace when the wanted set does not fit
         if want + 2 * b > cap && cap < space {
@@ -700,7 +790,8 @@ mod tests {
             tol: 1e-10,
             ..Default::default()
         };
-        let out = block_krylov_schur(dim, op, |_| 9, |_| false, &opts, |_| {}).unwrap();
+        let out =
+            block_krylov_schur(dim, op, |_| Wanted::strict(9), |_| false, &opts, |_| {}).unwrap();
         assert_eq!(out.values.len(), 9);
         for (j, want) in [
             1.0,
