@@ -1183,3 +1183,47 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
     }
     assert!(d[1] - d[0] <= 1e-9 * d[0] && d[2] > 4.0, "{:?}", &d[..3]);
 }
+
+/// Zero tangential stiffness with tangential damping (kt = 0 < dt): K does not touch the
+/// rotations, so every rotation unit vector is an exact simple root w = 0 (768 on FCC 4^3, a
+/// cluster no Krylov block spans). They are reported exactly and removed from the
+/// linearisation, which keeps v = lambda u on the other DOFs only (size 2304 instead of 3072).
+/// Before: `--target 0 --nev 1 --general` ended in an error after 300 restarts (23 s), and a
+/// target of 0.3 likewise (10 s). Now the zero cluster is complete against the Bloch roots at
+/// the block's wave vectors, every other root is on one, and each zero is exact.
+#[test]
+fn rotations_without_stiffness_are_exact_simple_zeros_removed_from_the_linearisation() {
+    let law = ContactLaw::nondimensional(0.05, 0.0, 0.1).unwrap();
+    let (model, block, mat) = periodic(law, 4);
+    assert_eq!(mat.structural_zeros().len(), 768);
+    let bloch = bloch_roots_of_block(&model, &block);
+    let bloch_zeros = bloch.iter().filter(|w| w.norm() <= 1e-12).count();
+    for (target, nev) in [(0.0, 1), (0.3, 20)] {
+        let sol = solve_modes(&mat, &options(target, nev, &law, true), |_| {}).unwrap();
+        assert!(
+            sol.messages
+                .iter()
+                .any(|m| m.contains("768 DOFs that K does not touch")),
+            "{:?}",
+            sol.messages
+        );
+        let zeros: Vec<_> = sol.modes.iter().filter(|m| m.omega.norm() < 1e-6).collect();
+        assert_eq!(zeros.len(), bloch_zeros, "target {target}");
+        for z in &zeros {
+            assert_eq!(z.omega.norm(), 0.0);
+            assert!(z.backward_error <= 1e-15, "{}", z.backward_error);
+        }
+        for m in sol.modes.iter().filter(|m| m.omega.norm() >= 1e-6) {
+            let near = bloch
+                .iter()
+                .map(|w| (w - m.omega).norm() / m.omega.norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near <= 1e-10,
+                "target {target}: {} off by {near:e}",
+                m.omega
+            );
+            assert!(m.backward_error <= 1e-11, "{:e}", m.backward_error);
+        }
+    }
+}

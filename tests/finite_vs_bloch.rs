@@ -552,3 +552,22 @@ fn contamination_from_a_nearly_degenerate_cluster_is_no_bloch_wave() {
     });
     assert_eq!((modes, required), (30, 30));
 }
+
+/// Nearly undamped and frictionless (zeta 1e-6, rK 0, rD 0.5): 96 rotations without stiffness
+/// are exact simple zeros, and the rotations' decay roots (w ~ 1e-5 j) sit next to them. FCC
+/// 2x1x4, target 0.1, nev 1 (a random scan, session 6): 174 of the 181 roots of the zero group
+/// were missing (found 5e-5 off); with the zeros removed from the linearisation the set
+/// validates completely.
+#[test]
+fn decay_roots_beside_structural_zeros_validate_completely() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [2, 1, 4],
+        law: (1e-6, 0.0, 0.5, 0.4),
+        target: 0.1,
+        nev: 1,
+        window: None,
+        general: false,
+    });
+    assert_eq!((modes, required), (181, 181));
+}

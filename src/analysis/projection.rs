@@ -122,10 +122,12 @@ fn normalize_field(v: &mut [[C64; 6]]) {
     }
 }
 
-/// Orthogonal projection of `target` onto the span of the cluster vectors. The span is taken
-/// through a Gram-Schmidt basis that drops dependent vectors (a defective zero cluster repeats
-/// its eigenvectors), so rank-deficient clusters need no singular solve.
-fn into_span(vs: &[&[[C64; 6]]], target: &[[C64; 6]]) -> Result<Vec<[C64; 6]>> {
+/// An orthonormal basis of the span of the cluster vectors: Gram-Schmidt (twice) that drops
+/// dependent vectors (a defective zero cluster repeats its eigenvectors), so rank-deficient
+/// clusters need no singular solve. Built once per cluster: rebuilding it for every Bloch
+/// wave made `validate` cubic in the cluster size (the 774 zeros of FCC 4^3 at rK = 0 took
+/// more than 300 s).
+fn span_basis(vs: &[&[[C64; 6]]]) -> Result<Vec<Vec<[C64; 6]>>> {
     let mut basis: Vec<Vec<[C64; 6]>> = Vec::new();
     for v in vs {
         let mut q: Vec<[C64; 6]> = v.to_vec();
@@ -153,8 +155,13 @@ fn into_span(vs: &[&[[C64; 6]]], target: &[[C64; 6]]) -> Result<Vec<[C64; 6]>> {
     if basis.is_empty() {
         return Err(Error::Numerical("cluster has no nonzero vectors".into()));
     }
+    Ok(basis)
+}
+
+/// Orthogonal projection of `target` onto the span of an orthonormal `basis`.
+fn into_span(basis: &[Vec<[C64; 6]>], target: &[[C64; 6]]) -> Vec<[C64; 6]> {
     let mut out = vec![[C64::new(0.0, 0.0); 6]; target.len()];
-    for b in &basis {
+    for b in basis {
         let c = dot(b, target);
         for (o, y) in out.iter_mut().zip(b) {
             for i in 0..6 {
@@ -162,7 +169,7 @@ fn into_span(vs: &[&[[C64; 6]]], target: &[[C64; 6]]) -> Result<Vec<[C64; 6]>> {
             }
         }
     }
-    Ok(out)
+    out
 }
 
 /// Shortest representative of k modulo the reciprocal lattice of `lattice` (cubic cell edge a):
@@ -273,6 +280,7 @@ fn rotate_cluster(
     per_k.sort_by(|a, b| b.1.total_cmp(&a.1));
     let mean_omega = members.iter().map(|&j| omegas[j]).sum::<C64>() / c as f64;
     let vs: Vec<&[[C64; 6]]> = members.iter().map(|&j| vectors[j].as_slice()).collect();
+    let basis = span_basis(&vs)?;
     for (ki, wsum) in per_k {
         if out.len() == c || wsum < 1e-6 {
             break;
@@ -311,7 +319,7 @@ fn rotate_cluster(
                 break;
             }
             let wave = bloch_field(pos, ks[ki], &amp);
-            let mut v = into_span(&vs, &wave)?;
+            let mut v = into_span(&basis, &wave);
             normalize_field(&mut v);
             let spec = spectrum(pos, mass, &v, ks);
             out.push(ProjectedMode {

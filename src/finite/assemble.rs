@@ -242,6 +242,20 @@ impl Matrices {
             .sum()
     }
 
+    /// Degrees of freedom that K does not touch but D does (their column of K is exactly
+    /// zero, of D not: every rotation when kt = 0 < dt). Each unit vector e_i is then an exact
+    /// root w = 0 of the QEP (Q(0) e_i = K e_i = 0), simple since D e_i != 0; a frictionless,
+    /// damped block has three per sphere. (Where D does not touch them either they are
+    /// defective double roots, mechanisms, deflated elsewhere.)
+    pub fn structural_zeros(&self) -> Vec<usize> {
+        (0..self.n)
+            .filter(|&c| {
+                let r = self.col_ptr[c]..self.col_ptr[c + 1];
+                self.k[r.clone()].iter().all(|&v| v == 0.0) && self.d[r].iter().any(|&v| v != 0.0)
+            })
+            .collect()
+    }
+
     /// The rigid-body modes that K and D annihilate exactly: the three translations (u = e_d
     /// on every sphere) and the three rotations about the centroid (u_p = e x (x_p - c),
     /// R theta_p = e), each kept only if its factor forms vanish to rounding (a periodic axis

@@ -909,8 +909,29 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // problem of K + D, and the iteration is repeated with them deflated too
     let rigid = mat.rigid_modes();
     let label = rigid_description(&rigid, 0);
+    // the reduced linearisation keeps v = lambda u off the structural DOFs, so the deflated
+    // vectors must vanish there (free blocks' rigid rotations and rotation-only mechanisms do
+    // not: those rounds keep the full linearisation)
+    let structural = mat.structural_zeros();
+    let reduced = |null: &[Vec<f64>]| -> &[usize] {
+        if null.iter().all(|t| structural.iter().all(|&i| t[i] == 0.0)) {
+            &structural
+        } else {
+            &[]
+        }
+    };
     let mut round_messages = Vec::new();
-    let mut r = match iterate_qep(mat, o, &lu, s, &rigid, &label, &mut round_messages, log) {
+    let mut r = match iterate_qep(
+        mat,
+        o,
+        &lu,
+        s,
+        &rigid,
+        reduced(&rigid),
+        &label,
+        &mut round_messages,
+        log,
+    ) {
         Ok(r) => r,
         Err(Error::Numerical(e)) => {
             // a wanted set that ends just short of w = 0 needs its guard to converge, and a
@@ -932,7 +953,17 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             null.extend(mech.iter().cloned());
             let label = rigid_description(&rigid, mech.len());
             round_messages.clear();
-            let r = iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log)?;
+            let r = iterate_qep(
+                mat,
+                o,
+                &lu,
+                s,
+                &null,
+                reduced(&null),
+                &label,
+                &mut round_messages,
+                log,
+            )?;
             messages.extend(round_messages);
             return Ok(solution(r, w_shift, factorization, messages));
         }
@@ -958,7 +989,17 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             let first = r;
             // the first round's notes (its deflation, its scattered zero cluster) are moot
             let kept = std::mem::take(&mut round_messages);
-            let mut second = iterate_qep(mat, o, &lu, s, &null, &label, &mut round_messages, log);
+            let mut second = iterate_qep(
+                mat,
+                o,
+                &lu,
+                s,
+                &null,
+                reduced(&null),
+                &label,
+                &mut round_messages,
+                log,
+            );
             if let Err(Error::Numerical(e)) = &second {
                 if 2 * n <= WHOLE_SPACE_RETRY && o.max_dim.is_none_or(|d| d < 2 * n) {
                     // a small block: the whole space, where Rayleigh-Ritz is exact (SC 3x2x4
@@ -975,8 +1016,17 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     };
                     round_messages.clear();
                     round_messages.push(m);
-                    second =
-                        iterate_qep(mat, &whole, &lu, s, &null, &label, &mut round_messages, log);
+                    second = iterate_qep(
+                        mat,
+                        &whole,
+                        &lu,
+                        s,
+                        &null,
+                        reduced(&null),
+                        &label,
+                        &mut round_messages,
+                        log,
+                    );
                 }
             }
             r = match second {
@@ -1111,6 +1161,7 @@ fn iterate_qep(
     lu: &Factor<c64>,
     s: C64,
     null: &[Vec<f64>],
+    structural: &[usize],
     label: &str,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
@@ -1118,6 +1169,29 @@ fn iterate_qep(
     let n = mat.n;
     let sc = c64::new(s.re, s.im);
     let t = Instant::now();
+    // DOFs that K does not touch (rotations at kt = 0) carry exact simple roots w = 0, one
+    // each; the linearisation is reduced to [u; v_a] with v = lambda u kept on the other
+    // (active) DOFs only: for lambda != 0 the rows of Q(lambda) u = 0 at a structural DOF
+    // divide by lambda (lambda M u + D u = 0 there), so the pencil has size n + n_a and
+    // holds every other root, while those zeros (hundreds on a frictionless block, a
+    // cluster no Krylov block could span) are reported exactly
+    let mut is_structural = vec![false; n];
+    for &i in structural {
+        is_structural[i] = true;
+    }
+    let act: Vec<usize> = (0..n).filter(|&i| !is_structural[i]).collect();
+    let na = act.len();
+    let dim = n + na;
+    if !structural.is_empty() {
+        log(&format!(
+            "{} DOFs have no stiffness (zero columns of K): {} exact roots w = 0, removed from \
+             the linearisation (size {dim} instead of {})",
+            structural.len(),
+            structural.len(),
+            2 * n
+        ));
+    }
+    let singles = structural.len();
     // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
     // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
     // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
@@ -1128,17 +1202,19 @@ fn iterate_qep(
     // values in the final selection.
     let at_zero = o.target == 0.0 && o.window.is_none();
     let deflated_opts;
-    let o = if null.is_empty() || !at_zero {
+    let o = if (null.is_empty() && singles == 0) || !at_zero {
         o
     } else {
-        let m = format!(
-            "target 0: {label} (w = 0, double roots, K U = D U = 0) deflated from the iteration \
-             and reported exactly"
-        );
-        log(&m);
-        messages.push(m);
+        if !null.is_empty() {
+            let m = format!(
+                "target 0: {label} (w = 0, double roots, K U = D U = 0) deflated from the \
+                 iteration and reported exactly"
+            );
+            log(&m);
+            messages.push(m);
+        }
         deflated_opts = ModeOptions {
-            nev: o.nev.saturating_sub(2 * null.len()).max(1),
+            nev: o.nev.saturating_sub(2 * null.len() + singles).max(1),
             // at target 0, w and -conj(w) tie in distance, so every cluster of the spectrum is
             // wanted twice over: a larger block keeps the doubled clusters below the block
             // size (FCC 4^3, nev 12: block 24 took 236 restarts, 32 took 29)
@@ -1165,38 +1241,49 @@ fn iterate_qep(
         let t_op = Instant::now();
         let bb = x.ncols();
         let u = x.subrows(0, n);
-        let v = x.subrows(n, n);
-        // rhs = M v + (D + s M) u
+        let v = x.subrows(n, na);
+        // rhs = M v + (D + s M) u on the active DOFs, s M u on the structural ones (their
+        // row of the reduced pencil, lambda M u + D u = 0, times s)
         let mut rhs = apply_block(mat, &mat.d, u);
         rhs.as_mut()
             .par_col_iter_mut()
             .enumerate()
             .for_each(|(j, mut col)| {
-                for i in 0..n {
-                    col[i] += v[(i, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                for (a, &i) in act.iter().enumerate() {
+                    col[i] += v[(a, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                }
+                for &i in structural {
+                    col[i] = sc * u[(i, j)] * dm[i];
                 }
             });
         lu.solve_in_place(rhs.as_mut());
-        let mut out = Mat::<c64>::zeros(2 * n, bb);
+        let mut out = Mat::<c64>::zeros(dim, bb);
         out.as_mut()
             .par_col_iter_mut()
             .enumerate()
             .for_each(|(j, mut col)| {
                 for i in 0..n {
-                    let xi = -rhs[(i, j)];
-                    col[i] = xi;
-                    col[i + n] = u[(i, j)] + sc * xi;
+                    col[i] = -rhs[(i, j)];
                 }
-                // stay in the complement of the deflated null space (rounding drift)
+                for (a, &i) in act.iter().enumerate() {
+                    col[n + a] = u[(i, j)] - sc * rhs[(i, j)];
+                }
+                // stay in the complement of the deflated null space (rounding drift); the
+                // caller reduces only where these vectors vanish on the structural DOFs
                 for t in null {
-                    for h in [0, n] {
-                        let mut c = c64::new(0.0, 0.0);
-                        for i in 0..n {
-                            c += col[h + i] * (t[i] * dm[i]);
-                        }
-                        for i in 0..n {
-                            col[h + i] -= c * t[i];
-                        }
+                    let mut c = c64::new(0.0, 0.0);
+                    for i in 0..n {
+                        c += col[i] * (t[i] * dm[i]);
+                    }
+                    for i in 0..n {
+                        col[i] -= c * t[i];
+                    }
+                    let mut c = c64::new(0.0, 0.0);
+                    for (a, &i) in act.iter().enumerate() {
+                        c += col[n + a] * (t[i] * dm[i]);
+                    }
+                    for (a, &i) in act.iter().enumerate() {
+                        col[n + a] -= c * t[i];
                     }
                 }
             });
@@ -1209,7 +1296,7 @@ fn iterate_qep(
     };
     let required = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
-        required_count(&ws, o, if at_zero { 0 } else { 2 * null.len() })
+        required_count(&ws, o, if at_zero { 0 } else { 2 * null.len() + singles })
     };
     let at_risk = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
@@ -1218,38 +1305,31 @@ fn iterate_qep(
     let mut last = Instant::now();
     let mut wide = false;
     let mut grown = b;
-    let out = block_krylov_schur(
-        2 * n,
-        op,
-        required,
-        at_risk,
-        &kopts,
-        |p: &KrylovProgress| {
-            if p.block > grown {
-                grown = p.block;
-                let m = format!(
-                    "no new mode converged in {STALL_RESTARTS} restarts (a group of close \
+    let out = block_krylov_schur(dim, op, required, at_risk, &kopts, |p: &KrylovProgress| {
+        if p.block > grown {
+            grown = p.block;
+            let m = format!(
+                "no new mode converged in {STALL_RESTARTS} restarts (a group of close \
                      clusters larger than the block): block grown to {}",
-                    p.block
-                );
-                log(&m);
-                messages.push(m);
-            }
-            if !wide && p.wanted > wide_set(n) {
-                let m = wide_note(n, p.wanted);
-                log(&m);
-                wide = true;
-                messages.push(m);
-            }
-            if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
-                log(&format!(
-                    "restart {}: {}/{} converged, {} applications, subspace {}",
-                    p.restart, p.converged, p.wanted, p.applications, p.subspace
-                ));
-                last = Instant::now();
-            }
-        },
-    )?;
+                p.block
+            );
+            log(&m);
+            messages.push(m);
+        }
+        if !wide && p.wanted > wide_set(n) {
+            let m = wide_note(n, p.wanted);
+            log(&m);
+            wide = true;
+            messages.push(m);
+        }
+        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+            log(&format!(
+                "restart {}: {}/{} converged, {} applications, subspace {}",
+                p.restart, p.converged, p.wanted, p.applications, p.subspace
+            ));
+            last = Instant::now();
+        }
+    })?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
     // modes: drop the guard by re-selecting
@@ -1267,9 +1347,9 @@ fn iterate_qep(
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
     let owner: Vec<usize> = (0..ws.len()).collect();
     let modes = finish_modes(
-        mat, o, null, label, at_zero, &ws, &xs, &owner, messages, log,
+        mat, o, null, structural, label, at_zero, &ws, &xs, &owner, messages, log,
     );
-    if out.max_dim < 2 * n {
+    if out.max_dim < dim {
         cluster_warning(
             &modes,
             out.block,
@@ -1371,6 +1451,7 @@ fn finish_modes(
     mat: &Matrices,
     o: &ModeOptions,
     null: &[Vec<f64>],
+    structural: &[usize],
     label: &str,
     at_zero: bool,
     ws: &[C64],
@@ -1380,26 +1461,36 @@ fn finish_modes(
     log: &mut dyn FnMut(&str),
 ) -> Vec<FiniteMode> {
     let zeros: Vec<Vec<C64>> = null.iter().map(|t| to_complex(t)).collect();
+    let unit = |i: usize| -> Vec<C64> {
+        let mut e = vec![C64::new(0.0, 0.0); mat.n];
+        e[i] = C64::new(1.0, 0.0);
+        e
+    };
     let mode = |w: C64, x: &[C64], cluster: usize| FiniteMode {
         omega: w,
         backward_error: mat.backward_error(w, x),
         vector: per_sphere(x),
         cluster,
     };
-    if !at_zero && !null.is_empty() {
-        // candidates: two exact zeros per rigid-body mode, then the Ritz roots
-        let nz = 2 * null.len();
+    let structural_note = |messages: &mut Vec<String>, log: &mut dyn FnMut(&str)| {
+        let m = format!(
+            "{} DOFs that K does not touch (the rotations, at kt = 0) are exact simple roots \
+             w = 0 (K e_i = 0, one unit vector each) among the wanted modes: reported exactly, \
+             and removed from the linearisation",
+            structural.len()
+        );
+        log(&m);
+        messages.push(m);
+    };
+    if !at_zero && (!null.is_empty() || !structural.is_empty()) {
+        // candidates: two exact zeros per rigid-body mode, one per structural DOF, then the
+        // Ritz roots
+        let nd = 2 * null.len();
+        let nz = nd + structural.len();
         let mut ws_all: Vec<C64> = vec![C64::new(0.0, 0.0); nz];
         ws_all.extend(ws.iter().copied());
-        let vec_of = |i: usize| -> &[C64] {
-            if i < nz {
-                &zeros[i / 2]
-            } else {
-                &xs[owner[i - nz]]
-            }
-        };
         let sel = select(&ws_all, o);
-        if sel.iter().any(|&(i, _)| i < nz) {
+        if sel.iter().any(|&(i, _)| i < nd) {
             let m = format!(
                 "{label} (w = 0, double roots, K U = D U = 0) are among the wanted modes: \
                  deflated from the iteration and reported exactly"
@@ -1407,20 +1498,41 @@ fn finish_modes(
             log(&m);
             messages.push(m);
         }
+        if sel.iter().any(|&(i, _)| (nd..nz).contains(&i)) {
+            structural_note(messages, log);
+        }
         return sel
             .par_iter()
-            .map(|&(i, c)| mode(ws_all[i], vec_of(i), c))
+            .map(|&(i, c)| {
+                if i < nd {
+                    mode(ws_all[i], &zeros[i / 2], c)
+                } else if i < nz {
+                    mode(ws_all[i], &unit(structural[i - nd]), c)
+                } else {
+                    mode(ws_all[i], &xs[owner[i - nz]], c)
+                }
+            })
             .collect();
     }
     let sel = select(ws, o);
-    let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + 2 * null.len());
+    let mut modes: Vec<FiniteMode> =
+        Vec::with_capacity(sel.len() + 2 * null.len() + structural.len());
     for x in &zeros {
         // the deflated double roots w = 0 form cluster 0 (nearest the target)
         let zero = mode(C64::new(0.0, 0.0), x, 0);
         modes.push(zero.clone());
         modes.push(zero);
     }
-    let shift_ids = usize::from(!null.is_empty());
+    if !structural.is_empty() {
+        structural_note(messages, log);
+        modes.extend(
+            structural
+                .par_iter()
+                .map(|&i| mode(C64::new(0.0, 0.0), &unit(i), 0))
+                .collect::<Vec<_>>(),
+        );
+    }
+    let shift_ids = usize::from(!null.is_empty() || !structural.is_empty());
     modes.extend(
         sel.par_iter()
             .map(|&(i, c)| mode(ws[i], &xs[owner[i]], c + shift_ids))
@@ -1803,6 +1915,7 @@ fn solve_proportional(
         mat,
         o,
         &null,
+        &[],
         &label,
         at_zero,
         &ws,

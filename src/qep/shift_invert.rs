@@ -397,7 +397,9 @@ impl Wanted {
 /// every 20-40 restarts with block 24). When no new wanted value has converged for
 /// [`STALL_RESTARTS`] restarts, the block doubles (up to `max_block`): random vectors,
 /// orthogonalised, join the residual block with zero coefficients in the Krylov relation,
-/// which therefore still holds.
+/// which therefore still holds. A run whose block grew is verified like an at-risk one: the
+/// group it stagnated on can have lost a member before the growth (FCC 6^3 at rK = 0: 23 of
+/// a 24-fold cluster came back).
 pub fn block_krylov_schur(
     dim: usize,
     mut op: impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
@@ -413,6 +415,9 @@ pub fn block_krylov_schur(
     // deflated directions are projected out (where the operator is zero)
     let space = opts.rank.unwrap_or(dim).clamp(1, dim);
     let mut b = opts.block.clamp(1, space);
+    // the block as given: one that grew (stagnation: a group of clusters larger than it)
+    // gets a verification restart, since the clusters found may have lost members to it
+    let b0 = b;
     let mut cap = opts.max_dim.max(3 * b).min(space);
     let mut rng = Rng(opts.seed | 1);
     let mut v = Mat::<c64>::zeros(dim, cap);
@@ -568,11 +573,15 @@ pub fn block_krylov_schur(
             && nv > k
             && verifications < 4
             && (verifications == 0 || want.min(k) > verified_take)
-            && at_risk(&sorted[..want.min(k)])
+            && ((verifications == 0 && b > b0) || at_risk(&sorted[..want.min(k)]))
         {
-            // lock the converged set, continue from a fresh random block
+            // lock the converged set, continue from a fresh random block. After a
+            // stagnation the guard is not locked but found again from the fresh block: the
+            // fresh Krylov space then resolves the spectrum out to the guard, and a missing
+            // member of a wanted cluster, nearer than the guard, converges first
+            let strong = verifications == 0 && b > b0 && want.min(k) > 1;
             verifications += 1;
-            let take = want.min(k);
+            let take = want.min(k) - usize::from(strong);
             verified_take = take;
             let bnew = b.min(space - take);
             if bnew > 0 && take + 2 * bnew <= cap {
