@@ -753,6 +753,32 @@ fn guard_tol(d_w: f64, d_g: f64) -> f64 {
     }
 }
 
+/// The iteration's progress line (every 0.5 s, at the first and the last restart) and, once,
+/// the note on a wide wanted set (`roots_per_value` roots per Ritz value).
+fn report_progress(
+    p: &KrylovProgress,
+    roots_per_value: usize,
+    n: usize,
+    last: &mut Instant,
+    wide: &mut bool,
+    messages: &mut Vec<String>,
+    log: &mut dyn FnMut(&str),
+) {
+    if !*wide && roots_per_value * p.wanted > wide_set(n) {
+        let m = wide_note(n, roots_per_value * p.wanted);
+        log(&m);
+        *wide = true;
+        messages.push(m);
+    }
+    if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+        log(&format!(
+            "restart {}: {}/{} converged, {} applications, subspace {}",
+            p.restart, p.converged, p.wanted, p.applications, p.subspace
+        ));
+        *last = Instant::now();
+    }
+}
+
 /// Leading Ritz values (ws, nearest the target first) that must converge: the wanted set,
 /// extended over the cluster it cuts, and one guard, which needs only to prove its gap
 /// ([`guard_tol`]). `zeros` deflated exact roots w = 0 take part in the final selection:
@@ -1316,19 +1342,7 @@ fn iterate_qep(
             log(&m);
             messages.push(m);
         }
-        if !wide && p.wanted > wide_set(n) {
-            let m = wide_note(n, p.wanted);
-            log(&m);
-            wide = true;
-            messages.push(m);
-        }
-        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
-            log(&format!(
-                "restart {}: {}/{} converged, {} applications, subspace {}",
-                p.restart, p.converged, p.wanted, p.applications, p.subspace
-            ));
-            last = Instant::now();
-        }
+        report_progress(p, 1, n, &mut last, &mut wide, messages, log);
     })?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -1854,19 +1868,7 @@ fn solve_proportional(
     let mut wide = false;
     let out = block_krylov_schur(n, op, required, at_risk, &kopts, |p: &KrylovProgress| {
         // each wanted mu carries two roots
-        if !wide && 2 * p.wanted > wide_set(n) {
-            let m = wide_note(n, 2 * p.wanted);
-            log(&m);
-            wide = true;
-            messages.push(m);
-        }
-        if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
-            log(&format!(
-                "restart {}: {}/{} converged, {} applications, subspace {}",
-                p.restart, p.converged, p.wanted, p.applications, p.subspace
-            ));
-            last = Instant::now();
-        }
+        report_progress(p, 2, n, &mut last, &mut wide, &mut messages, log);
     })?;
     if pole.get() {
         return Err(Error::Numerical(POLE.into()));

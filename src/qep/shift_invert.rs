@@ -357,6 +357,21 @@ fn orthonormalize(
     (q, r)
 }
 
+/// Reallocates the basis V (its first `nv` columns kept) and H (its first `nv` x `k` block
+/// kept) for a subspace of `cap` columns.
+fn enlarge(v: &mut Mat<c64>, h: &mut Mat<c64>, nv: usize, k: usize, cap: usize) {
+    let mut v2 = Mat::<c64>::zeros(v.nrows(), cap);
+    v2.as_mut()
+        .subcols_mut(0, nv)
+        .copy_from(v.as_ref().subcols(0, nv));
+    let mut h2 = Mat::<c64>::zeros(cap, cap);
+    h2.as_mut()
+        .submatrix_mut(0, 0, nv, k)
+        .copy_from(h.as_ref().submatrix(0, 0, nv, k));
+    *v = v2;
+    *h = h2;
+}
+
 /// How many leading Ritz values must converge, as [`block_krylov_schur`]'s `required`
 /// returns it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -649,16 +664,7 @@ pub fn block_krylov_schur(
                 let new_cap = (need + 2 * (b + extra))
                     .max(want + 3 * (b + extra))
                     .min(space);
-                let mut v2 = Mat::<c64>::zeros(dim, new_cap);
-                v2.as_mut()
-                    .subcols_mut(0, nv)
-                    .copy_from(v.as_ref().subcols(0, nv));
-                let mut h2 = Mat::<c64>::zeros(new_cap, new_cap);
-                h2.as_mut()
-                    .submatrix_mut(0, 0, nv, k)
-                    .copy_from(h.as_ref().submatrix(0, 0, nv, k));
-                v = v2;
-                h = h2;
+                enlarge(&mut v, &mut h, nv, k, new_cap);
                 cap = new_cap;
             }
             if extra > 0 && need <= cap {
@@ -682,16 +688,7 @@ pub fn block_krylov_schur(
         // grow the subspace when the wanted set does not fit
         if want + 2 * b > cap && cap < space {
             let new_cap = (want + 3 * b).min(space);
-            let mut v2 = Mat::<c64>::zeros(dim, new_cap);
-            v2.as_mut()
-                .subcols_mut(0, nv)
-                .copy_from(v.as_ref().subcols(0, nv));
-            let mut h2 = Mat::<c64>::zeros(new_cap, new_cap);
-            h2.as_mut()
-                .submatrix_mut(0, 0, nv, k)
-                .copy_from(h.as_ref().submatrix(0, 0, nv, k));
-            v = v2;
-            h = h2;
+            enlarge(&mut v, &mut h, nv, k, new_cap);
             cap = new_cap;
         }
         let tp = std::time::Instant::now();
