@@ -571,3 +571,22 @@ fn decay_roots_beside_structural_zeros_validate_completely() {
     });
     assert_eq!((modes, required), (181, 181));
 }
+
+/// Free rotations (kt = dt = 0) on the general path: K and D do not touch the rotation DOFs,
+/// which decouple from the QEP (lambda^2 m u = 0 there) as exact double roots w = 0. FCC
+/// 3x4x1 at zeta 0.05, Q 2/3, `--general`, window 0:0.05 (a random scan, session 6): all 294
+/// roots were counted missing (the 288 zeros scattered, 14 s); with those DOFs removed from the
+/// linearisation and reported exactly, complete in under a second.
+#[test]
+fn free_rotations_on_the_general_path_are_exact_double_zeros() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [3, 4, 1],
+        law: (0.05, 0.0, 0.0, 2.0 / 3.0),
+        target: 0.1,
+        nev: 20,
+        window: Some((0.0, 0.05)),
+        general: true,
+    });
+    assert_eq!((modes, required), (294, 294));
+}

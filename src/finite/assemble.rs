@@ -256,6 +256,18 @@ impl Matrices {
             .collect()
     }
 
+    /// Degrees of freedom that neither K nor D touches (both columns exactly zero: every
+    /// rotation when kt = dt = 0). Such a DOF decouples from the QEP, whose row there is
+    /// lambda^2 m_i u_i = 0: a defective double root w = 0 with the unit vector e_i.
+    pub fn isolated_dofs(&self) -> Vec<usize> {
+        (0..self.n)
+            .filter(|&c| {
+                let r = self.col_ptr[c]..self.col_ptr[c + 1];
+                self.k[r.clone()].iter().all(|&v| v == 0.0) && self.d[r].iter().all(|&v| v == 0.0)
+            })
+            .collect()
+    }
+
     /// The rigid-body modes that K and D annihilate exactly: the three translations (u = e_d
     /// on every sphere) and the three rotations about the centroid (u_p = e x (x_p - c),
     /// R theta_p = e), each kept only if its factor forms vanish to rounding (a periodic axis

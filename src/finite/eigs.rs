@@ -939,11 +939,16 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // vectors must vanish there (free blocks' rigid rotations and rotation-only mechanisms do
     // not: those rounds keep the full linearisation)
     let structural = mat.structural_zeros();
-    let reduced = |null: &[Vec<f64>]| -> &[usize] {
-        if null.iter().all(|t| structural.iter().all(|&i| t[i] == 0.0)) {
-            &structural
+    let isolated = mat.isolated_dofs();
+    let reduced = |null: &[Vec<f64>]| -> Removed<'_> {
+        let clear = |dofs: &[usize]| null.iter().all(|t| dofs.iter().all(|&i| t[i] == 0.0));
+        if clear(&structural) && clear(&isolated) {
+            Removed {
+                simple: &structural,
+                isolated: &isolated,
+            }
         } else {
-            &[]
+            Removed::default()
         }
     };
     let mut round_messages = Vec::new();
@@ -963,7 +968,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             // a wanted set that ends just short of w = 0 needs its guard to converge, and a
             // defective zero cluster never gets there (FCC 2^3 at rK = rD = 0, zeta = 0,
             // --general: 96 free rotations): with the mechanisms deflated it can
-            let mech = mechanisms(mat, o, &rigid, log)?;
+            let mech = off_dofs(mechanisms(mat, o, &rigid, log)?, &isolated, &mat.mass);
             if mech.is_empty() || mech.len() > MAX_MECHANISMS {
                 return Err(Error::Numerical(e));
             }
@@ -999,7 +1004,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         .iter()
         .any(|m| m.omega.norm() != 0.0 && m.omega.norm() <= 1e-5)
     {
-        let mech = mechanisms(mat, o, &rigid, log)?;
+        let mech = off_dofs(mechanisms(mat, o, &rigid, log)?, &isolated, &mat.mass);
         if !mech.is_empty() && mech.len() <= MAX_MECHANISMS {
             let label = rigid_description(&rigid, mech.len());
             let m = format!(
@@ -1107,6 +1112,40 @@ fn solution(r: Round, shift: C64, factorization: f64, messages: Vec<String>) -> 
     }
 }
 
+/// The span of the null vectors `vecs` (K U = D U = 0) with the DOFs `dofs` removed:
+/// M-orthonormal vectors with zeros there, the ones that vanish dropped. For DOFs that neither
+/// K nor D touches the unit vectors are null vectors too, so the result spans the rest of
+/// the null space, and the QEP can drop those DOFs and deflate the rest.
+fn off_dofs(vecs: Vec<Vec<f64>>, dofs: &[usize], mass: &[f64]) -> Vec<Vec<f64>> {
+    if dofs.is_empty() {
+        return vecs;
+    }
+    let dot = |a: &[f64], b: &[f64]| -> f64 {
+        a.iter().zip(b).zip(mass).map(|((x, y), m)| x * y * m).sum()
+    };
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for mut v in vecs {
+        let n0 = dot(&v, &v).sqrt();
+        for &i in dofs {
+            v[i] = 0.0;
+        }
+        for _ in 0..2 {
+            for q in &out {
+                let c = dot(q, &v);
+                for (x, y) in v.iter_mut().zip(q) {
+                    *x -= c * y;
+                }
+            }
+        }
+        let nv = dot(&v, &v).sqrt();
+        if nv > 1e-8 * n0 {
+            v.iter_mut().for_each(|x| *x /= nv);
+            out.push(v);
+        }
+    }
+    out
+}
+
 /// Most mechanisms deflated (each costs a projection per Krylov vector).
 const MAX_MECHANISMS: usize = 2000;
 
@@ -1179,7 +1218,8 @@ fn mechanisms(
 }
 
 /// The Krylov iteration of the general path with the null vectors `null` (M-orthonormal
-/// rigid-body modes and mechanisms, described by `label`) deflated.
+/// rigid-body modes and mechanisms, described by `label`) deflated and the DOFs of `removed`
+/// taken out of the linearisation (`null` must vanish on them).
 #[allow(clippy::too_many_arguments)]
 fn iterate_qep(
     mat: &Matrices,
@@ -1187,7 +1227,7 @@ fn iterate_qep(
     lu: &Factor<c64>,
     s: C64,
     null: &[Vec<f64>],
-    structural: &[usize],
+    removed: Removed<'_>,
     label: &str,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
@@ -1195,29 +1235,38 @@ fn iterate_qep(
     let n = mat.n;
     let sc = c64::new(s.re, s.im);
     let t = Instant::now();
+    let structural = removed.simple;
+    let isolated = removed.isolated;
     // DOFs that K does not touch (rotations at kt = 0) carry exact simple roots w = 0, one
     // each; the linearisation is reduced to [u; v_a] with v = lambda u kept on the other
     // (active) DOFs only: for lambda != 0 the rows of Q(lambda) u = 0 at a structural DOF
     // divide by lambda (lambda M u + D u = 0 there), so the pencil has size n + n_a and
     // holds every other root, while those zeros (hundreds on a frictionless block, a
     // cluster no Krylov block could span) are reported exactly
-    let mut is_structural = vec![false; n];
+    // DOFs that neither K nor D touches (rotations at kt = dt = 0) decouple from the QEP
+    // altogether (lambda^2 m u = 0 there: a double root w = 0 each) and leave both u and v
+    let mut kind = vec![0u8; n];
     for &i in structural {
-        is_structural[i] = true;
+        kind[i] = 1;
     }
-    let act: Vec<usize> = (0..n).filter(|&i| !is_structural[i]).collect();
-    let na = act.len();
-    let dim = n + na;
-    if !structural.is_empty() {
+    for &i in isolated {
+        kind[i] = 2;
+    }
+    let uset: Vec<usize> = (0..n).filter(|&i| kind[i] != 2).collect();
+    let act: Vec<usize> = (0..n).filter(|&i| kind[i] == 0).collect();
+    let (nu, na) = (uset.len(), act.len());
+    let dim = nu + na;
+    if dim < 2 * n {
         log(&format!(
-            "{} DOFs have no stiffness (zero columns of K): {} exact roots w = 0, removed from \
-             the linearisation (size {dim} instead of {})",
+            "{} DOFs without stiffness (zero columns of K) and {} without stiffness or damping: \
+             {} exact roots w = 0, removed from the linearisation (size {dim} instead of {})",
             structural.len(),
-            structural.len(),
+            isolated.len(),
+            structural.len() + 2 * isolated.len(),
             2 * n
         ));
     }
-    let singles = structural.len();
+    let singles = structural.len() + 2 * isolated.len();
     // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
     // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
     // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
@@ -1266,10 +1315,22 @@ fn iterate_qep(
     let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
         let t_op = Instant::now();
         let bb = x.ncols();
-        let u = x.subrows(0, n);
-        let v = x.subrows(n, na);
+        let u_full;
+        let u = if nu == n {
+            x.subrows(0, n)
+        } else {
+            u_full = Mat::<c64>::from_fn(n, bb, |i, j| {
+                if kind[i] == 2 {
+                    c64::new(0.0, 0.0)
+                } else {
+                    x[(uset.partition_point(|&r| r < i), j)]
+                }
+            });
+            u_full.as_ref()
+        };
+        let v = x.subrows(nu, na);
         // rhs = M v + (D + s M) u on the active DOFs, s M u on the structural ones (their
-        // row of the reduced pencil, lambda M u + D u = 0, times s)
+        // row of the reduced pencil, lambda M u + D u = 0, times s), 0 on the isolated ones
         let mut rhs = apply_block(mat, &mat.d, u);
         rhs.as_mut()
             .par_col_iter_mut()
@@ -1281,6 +1342,9 @@ fn iterate_qep(
                 for &i in structural {
                     col[i] = sc * u[(i, j)] * dm[i];
                 }
+                for &i in isolated {
+                    col[i] = c64::new(0.0, 0.0);
+                }
             });
         lu.solve_in_place(rhs.as_mut());
         let mut out = Mat::<c64>::zeros(dim, bb);
@@ -1288,28 +1352,23 @@ fn iterate_qep(
             .par_col_iter_mut()
             .enumerate()
             .for_each(|(j, mut col)| {
-                for i in 0..n {
-                    col[i] = -rhs[(i, j)];
+                for (p, &i) in uset.iter().enumerate() {
+                    col[p] = -rhs[(i, j)];
                 }
                 for (a, &i) in act.iter().enumerate() {
-                    col[n + a] = u[(i, j)] - sc * rhs[(i, j)];
+                    col[nu + a] = u[(i, j)] - sc * rhs[(i, j)];
                 }
                 // stay in the complement of the deflated null space (rounding drift); the
-                // caller reduces only where these vectors vanish on the structural DOFs
+                // caller reduces only where these vectors vanish on the removed DOFs
                 for t in null {
-                    let mut c = c64::new(0.0, 0.0);
-                    for i in 0..n {
-                        c += col[i] * (t[i] * dm[i]);
-                    }
-                    for i in 0..n {
-                        col[i] -= c * t[i];
-                    }
-                    let mut c = c64::new(0.0, 0.0);
-                    for (a, &i) in act.iter().enumerate() {
-                        c += col[n + a] * (t[i] * dm[i]);
-                    }
-                    for (a, &i) in act.iter().enumerate() {
-                        col[n + a] -= c * t[i];
+                    for (off, dofs) in [(0, &uset), (nu, &act)] {
+                        let mut c = c64::new(0.0, 0.0);
+                        for (p, &i) in dofs.iter().enumerate() {
+                            c += col[off + p] * (t[i] * dm[i]);
+                        }
+                        for (p, &i) in dofs.iter().enumerate() {
+                            col[off + p] -= c * t[i];
+                        }
                     }
                 }
             });
@@ -1350,18 +1409,18 @@ fn iterate_qep(
     let ws: Vec<C64> = out.values.iter().map(|&t| to_omega(t)).collect();
     let xs: Vec<Vec<C64>> = (0..ws.len())
         .map(|j| {
-            (0..n)
-                .map(|i| {
-                    let v = out.vectors[(i, j)];
-                    C64::new(v.re, v.im)
-                })
-                .collect()
+            let mut x = vec![C64::new(0.0, 0.0); n];
+            for (p, &i) in uset.iter().enumerate() {
+                let v = out.vectors[(p, j)];
+                x[i] = C64::new(v.re, v.im);
+            }
+            x
         })
         .collect();
     // the guard Ritz value only proves the gap; select() keeps it only if it ties
     let owner: Vec<usize> = (0..ws.len()).collect();
     let modes = finish_modes(
-        mat, o, null, structural, label, at_zero, &ws, &xs, &owner, messages, log,
+        mat, o, null, removed, label, at_zero, &ws, &xs, &owner, messages, log,
     );
     if out.max_dim < dim {
         cluster_warning(
@@ -1456,8 +1515,18 @@ fn refine_null_vectors(
     }
 }
 
+/// DOFs removed from the QEP linearisation (see `iterate_qep`): their zeros are exact.
+#[derive(Debug, Clone, Copy, Default)]
+struct Removed<'a> {
+    /// K does not touch them, D does: one simple root w = 0 each (rotations at kt = 0 < dt).
+    simple: &'a [usize],
+    /// Neither K nor D touches them: a double root w = 0 each (rotations at kt = dt = 0).
+    isolated: &'a [usize],
+}
+
 /// The reported modes: the selection among the Ritz roots `ws` (root i has vector
-/// `xs[owner[i]]`), with the deflated rigid-body modes `null` as exact double roots w = 0.
+/// `xs[owner[i]]`), with the deflated rigid-body modes `null` and the isolated DOFs of
+/// `removed` as exact double roots w = 0 and its structural DOFs as exact simple ones.
 /// At target 0 they lead as cluster 0 (the iteration was asked for the rest); elsewhere they
 /// compete with the Ritz roots in the selection (a small block's wanted set can reach w = 0).
 #[allow(clippy::too_many_arguments)]
@@ -1465,7 +1534,7 @@ fn finish_modes(
     mat: &Matrices,
     o: &ModeOptions,
     null: &[Vec<f64>],
-    structural: &[usize],
+    removed: Removed<'_>,
     label: &str,
     at_zero: bool,
     ws: &[C64],
@@ -1474,33 +1543,44 @@ fn finish_modes(
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
 ) -> Vec<FiniteMode> {
-    let zeros: Vec<Vec<C64>> = null.iter().map(|t| to_complex(t)).collect();
     let unit = |i: usize| -> Vec<C64> {
         let mut e = vec![C64::new(0.0, 0.0); mat.n];
         e[i] = C64::new(1.0, 0.0);
         e
     };
+    // the exact zeros: two per deflated null vector and per isolated DOF (double roots), one
+    // per structural DOF
+    let nd = 2 * null.len();
+    let ni = nd + 2 * removed.isolated.len();
+    let zero_vector = |i: usize| -> Vec<C64> {
+        if i < nd {
+            to_complex(&null[i / 2])
+        } else if i < ni {
+            unit(removed.isolated[(i - nd) / 2])
+        } else {
+            unit(removed.simple[i - ni])
+        }
+    };
+    let nz = ni + removed.simple.len();
     let mode = |w: C64, x: &[C64], cluster: usize| FiniteMode {
         omega: w,
         backward_error: mat.backward_error(w, x),
         vector: per_sphere(x),
         cluster,
     };
-    let structural_note = |messages: &mut Vec<String>, log: &mut dyn FnMut(&str)| {
+    let removed_note = |messages: &mut Vec<String>, log: &mut dyn FnMut(&str)| {
         let m = format!(
-            "{} DOFs that K does not touch (the rotations, at kt = 0) are exact simple roots \
-             w = 0 (K e_i = 0, one unit vector each) among the wanted modes: reported exactly, \
-             and removed from the linearisation",
-            structural.len()
+            "{} DOFs that K does not touch (rotations at kt = 0; {} of them untouched by D \
+             too, double roots) are exact roots w = 0 (K e_i = 0, one unit vector each) among \
+             the wanted modes: reported exactly, and removed from the linearisation",
+            removed.simple.len() + removed.isolated.len(),
+            removed.isolated.len()
         );
         log(&m);
         messages.push(m);
     };
-    if !at_zero && (!null.is_empty() || !structural.is_empty()) {
-        // candidates: two exact zeros per rigid-body mode, one per structural DOF, then the
-        // Ritz roots
-        let nd = 2 * null.len();
-        let nz = nd + structural.len();
+    if !at_zero && nz > 0 {
+        // candidates: the exact zeros, then the Ritz roots
         let mut ws_all: Vec<C64> = vec![C64::new(0.0, 0.0); nz];
         ws_all.extend(ws.iter().copied());
         let sel = select(&ws_all, o);
@@ -1513,15 +1593,13 @@ fn finish_modes(
             messages.push(m);
         }
         if sel.iter().any(|&(i, _)| (nd..nz).contains(&i)) {
-            structural_note(messages, log);
+            removed_note(messages, log);
         }
         return sel
             .par_iter()
             .map(|&(i, c)| {
-                if i < nd {
-                    mode(ws_all[i], &zeros[i / 2], c)
-                } else if i < nz {
-                    mode(ws_all[i], &unit(structural[i - nd]), c)
+                if i < nz {
+                    mode(ws_all[i], &zero_vector(i), c)
                 } else {
                     mode(ws_all[i], &xs[owner[i - nz]], c)
                 }
@@ -1529,24 +1607,18 @@ fn finish_modes(
             .collect();
     }
     let sel = select(ws, o);
-    let mut modes: Vec<FiniteMode> =
-        Vec::with_capacity(sel.len() + 2 * null.len() + structural.len());
-    for x in &zeros {
-        // the deflated double roots w = 0 form cluster 0 (nearest the target)
-        let zero = mode(C64::new(0.0, 0.0), x, 0);
-        modes.push(zero.clone());
-        modes.push(zero);
+    let mut modes: Vec<FiniteMode> = Vec::with_capacity(sel.len() + nz);
+    if nz > nd {
+        removed_note(messages, log);
     }
-    if !structural.is_empty() {
-        structural_note(messages, log);
-        modes.extend(
-            structural
-                .par_iter()
-                .map(|&i| mode(C64::new(0.0, 0.0), &unit(i), 0))
-                .collect::<Vec<_>>(),
-        );
-    }
-    let shift_ids = usize::from(!null.is_empty() || !structural.is_empty());
+    // the exact zeros form cluster 0 (nearest the target 0)
+    modes.extend(
+        (0..nz)
+            .into_par_iter()
+            .map(|i| mode(C64::new(0.0, 0.0), &zero_vector(i), 0))
+            .collect::<Vec<_>>(),
+    );
+    let shift_ids = usize::from(nz > 0);
     modes.extend(
         sel.par_iter()
             .map(|&(i, c)| mode(ws[i], &xs[owner[i]], c + shift_ids))
@@ -1917,7 +1989,7 @@ fn solve_proportional(
         mat,
         o,
         &null,
-        &[],
+        Removed::default(),
         &label,
         at_zero,
         &ws,
