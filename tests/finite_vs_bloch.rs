@@ -570,6 +570,18 @@ fn decay_roots_beside_structural_zeros_validate_completely() {
         general: false,
     });
     assert_eq!((modes, required), (181, 181));
+    // the whole space (a window over every root of a heavily overdamped block) keeps the
+    // simple zeros in the pencil: removed there, 5 of 576 roots came back with mixed vectors
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [4, 3, 1],
+        law: (3.0, 0.0, 3.0, 0.4),
+        target: 5.0,
+        nev: 20,
+        window: Some((0.0, 0.5)),
+        general: false,
+    });
+    assert_eq!((modes, required), (576, 576));
 }
 
 /// Free rotations (kt = dt = 0) on the general path: K and D do not touch the rotation DOFs,

@@ -1235,8 +1235,16 @@ fn iterate_qep(
     let n = mat.n;
     let sc = c64::new(s.re, s.im);
     let t = Instant::now();
-    let structural = removed.simple;
+    // in the whole space Rayleigh-Ritz is exact and the simple zeros need no removal; kept
+    // there, the reduced pencil's vectors of close overdamped roots came out mixed (FCC 4x3x1
+    // at zeta 3, rK 0, rD 3, window 0:0.5: 5 of 576 roots missing against 0 in the full one)
+    let whole_space = o.max_dim.is_some_and(|d| d >= 2 * n);
+    let structural = if whole_space { &[][..] } else { removed.simple };
     let isolated = removed.isolated;
+    let removed = Removed {
+        simple: structural,
+        isolated,
+    };
     // DOFs that K does not touch (rotations at kt = 0) carry exact simple roots w = 0, one
     // each; the linearisation is reduced to [u; v_a] with v = lambda u kept on the other
     // (active) DOFs only: for lambda != 0 the rows of Q(lambda) u = 0 at a structural DOF
