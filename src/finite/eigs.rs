@@ -951,18 +951,16 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             Removed::default()
         }
     };
+    // one Krylov round on this factorisation with `null` deflated
+    let round = |o: &ModeOptions,
+                 null: &[Vec<f64>],
+                 label: &str,
+                 messages: &mut Vec<String>,
+                 log: &mut dyn FnMut(&str)| {
+        iterate_qep(mat, o, &lu, s, null, reduced(null), label, messages, log)
+    };
     let mut round_messages = Vec::new();
-    let mut r = match iterate_qep(
-        mat,
-        o,
-        &lu,
-        s,
-        &rigid,
-        reduced(&rigid),
-        &label,
-        &mut round_messages,
-        log,
-    ) {
+    let mut r = match round(o, &rigid, &label, &mut round_messages, log) {
         Ok(r) => r,
         Err(Error::Numerical(e)) => {
             // a wanted set that ends just short of w = 0 needs its guard to converge, and a
@@ -984,17 +982,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             null.extend(mech.iter().cloned());
             let label = rigid_description(&rigid, mech.len());
             round_messages.clear();
-            let r = iterate_qep(
-                mat,
-                o,
-                &lu,
-                s,
-                &null,
-                reduced(&null),
-                &label,
-                &mut round_messages,
-                log,
-            )?;
+            let r = round(o, &null, &label, &mut round_messages, log)?;
             messages.extend(round_messages);
             return Ok(solution(r, w_shift, factorization, messages));
         }
@@ -1020,17 +1008,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             let first = r;
             // the first round's notes (its deflation, its scattered zero cluster) are moot
             let kept = std::mem::take(&mut round_messages);
-            let mut second = iterate_qep(
-                mat,
-                o,
-                &lu,
-                s,
-                &null,
-                reduced(&null),
-                &label,
-                &mut round_messages,
-                log,
-            );
+            let mut second = round(o, &null, &label, &mut round_messages, log);
             if let Err(Error::Numerical(e)) = &second {
                 if 2 * n <= WHOLE_SPACE_RETRY && o.max_dim.is_none_or(|d| d < 2 * n) {
                     // a small block: the whole space, where Rayleigh-Ritz is exact (SC 3x2x4
@@ -1047,17 +1025,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                     };
                     round_messages.clear();
                     round_messages.push(m);
-                    second = iterate_qep(
-                        mat,
-                        &whole,
-                        &lu,
-                        s,
-                        &null,
-                        reduced(&null),
-                        &label,
-                        &mut round_messages,
-                        log,
-                    );
+                    second = round(&whole, &null, &label, &mut round_messages, log);
                 }
             }
             r = match second {
