@@ -1227,3 +1227,42 @@ fn rotations_without_stiffness_are_exact_simple_zeros_removed_from_the_linearisa
         }
     }
 }
+
+/// A target exactly on a root of the proportional path: SC 3x2x2 (free, periodic, periodic)
+/// at zeta 0, rK 2, target 4, where w = 4 is an exact root and K - 16 M singular. The test
+/// solve used a patterned right-hand side without a component along that mode, so the
+/// near-singular factor passed and the other modes came back at backward errors of 3e-4 (a
+/// random scan against the dense path, session 6). A pseudo-random test vector catches it, the
+/// shift is moved, and every mode is on the dense spectrum.
+#[test]
+fn a_target_on_a_root_of_the_proportional_path_is_detected() {
+    let law = ContactLaw::nondimensional(0.0, 2.0, 1.0).unwrap();
+    let model = Model::new(Lattice::sc(), law, 0.4).unwrap();
+    let block = Block::new(
+        &model.lattice,
+        [3, 2, 2],
+        [Boundary::Free, Boundary::Periodic, Boundary::Periodic],
+    )
+    .unwrap();
+    let mat = Matrices::assemble(&block, &model);
+    let sol = solve_modes(&mat, &options(4.0, 4, &law, false), |_| {}).unwrap();
+    assert!(
+        sol.messages.iter().any(|m| m.contains("is singular")),
+        "{:?}",
+        sol.messages
+    );
+    let dense = dense_roots(&mat).unwrap();
+    for m in &sol.modes {
+        assert!(
+            m.backward_error <= 1e-13,
+            "{} {:e}",
+            m.omega,
+            m.backward_error
+        );
+        let near = dense
+            .iter()
+            .map(|(w, _)| (w - m.omega).norm() / m.omega.norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(near <= 1e-12, "{} off by {near:e}", m.omega);
+    }
+}

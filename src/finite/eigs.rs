@@ -407,6 +407,22 @@ fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
+/// Entry i of a pseudo-random test vector in [-0.5, 0.5) (a hash of i and `salt`): it has a
+/// component along every eigenvector, so a test solve at a shift on an eigenvalue blows up.
+/// A patterned vector did not (SC 3x2x2 at zeta 0, rK 2, target 4, where w = 4 is an exact
+/// root: the near-singular factor passed the test and the other modes came back at backward
+/// errors of 3e-4).
+fn probe(i: usize, salt: u64) -> f64 {
+    let mut x = (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ salt.wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    x ^= x >> 30;
+    x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x ^= x >> 27;
+    x = x.wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^= x >> 31;
+    (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+}
+
 fn solve_is_sound<T: faer::traits::ComplexField>(
     solve: impl Fn(&mut Mat<T>),
     apply: impl Fn(&Mat<T>) -> Mat<T>,
@@ -877,12 +893,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         let a_norm = s.norm_sqr() * nm + s.norm() * nd + nk;
         let ok = match Factor::new(o.factorization, mat, &q, &mut ord) {
             Some(lu) => {
-                let rhs = Mat::<c64>::from_fn(n, 1, |i, _| {
-                    c64::new(
-                        ((i * 7 + 3) % 11) as f64 - 5.0,
-                        ((i * 5 + 1) % 7) as f64 - 3.0,
-                    )
-                });
+                let rhs = Mat::<c64>::from_fn(n, 1, |i, _| c64::new(probe(i, 1), probe(i, 2)));
                 let sound = solve_is_sound(
                     |x: &mut Mat<c64>| lu.solve_in_place(x.as_mut()),
                     |x: &Mat<c64>| {
@@ -1718,7 +1729,7 @@ fn solve_proportional(
         let a = mat.shifted_stiffness(sigma);
         let a_norm = nk + sigma.abs() * nm;
         let ok = Factor::new(o.factorization, mat, &a, &mut ord).filter(|lu| {
-            let rhs = Mat::<f64>::from_fn(n, 1, |i, _| ((i * 7 + 3) % 11) as f64 - 5.0);
+            let rhs = Mat::<f64>::from_fn(n, 1, |i, _| probe(i, 1));
             solve_is_sound(
                 |x: &mut Mat<f64>| lu.solve_in_place(x.as_mut()),
                 |x: &Mat<f64>| {
