@@ -420,6 +420,13 @@ fn periodic(law: ContactLaw, n: usize) -> (Model, Block, Matrices) {
     (model, block, mat)
 }
 
+/// The matrices of a 3x2x2 block with per-axis boundaries (Q = 0.4).
+fn mixed_block(lattice: Lattice, law: ContactLaw, boundary: [Boundary; 3]) -> Matrices {
+    let model = Model::new(lattice, law, 0.4).unwrap();
+    let block = Block::new(&model.lattice, [3, 2, 2], boundary).unwrap();
+    Matrices::assemble(&block, &model)
+}
+
 fn options(target: f64, nev: usize, law: &ContactLaw, general: bool) -> ModeOptions {
     ModeOptions {
         target,
@@ -1151,14 +1158,11 @@ fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
 #[test]
 fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
     let law = ContactLaw::nondimensional(1.0, 0.3, 0.5).unwrap();
-    let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
-    let block = Block::new(
-        &model.lattice,
-        [3, 2, 2],
+    let mat = mixed_block(
+        Lattice::fcc(),
+        law,
         [Boundary::Periodic, Boundary::Free, Boundary::Periodic],
-    )
-    .unwrap();
-    let mat = Matrices::assemble(&block, &model);
+    );
     let sol = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
     assert!(
         !sol.messages.iter().any(|m| m.contains("whole space")),
@@ -1237,14 +1241,11 @@ fn rotations_without_stiffness_are_exact_simple_zeros_removed_from_the_linearisa
 #[test]
 fn a_target_on_a_root_of_the_proportional_path_is_detected() {
     let law = ContactLaw::nondimensional(0.0, 2.0, 1.0).unwrap();
-    let model = Model::new(Lattice::sc(), law, 0.4).unwrap();
-    let block = Block::new(
-        &model.lattice,
-        [3, 2, 2],
+    let mat = mixed_block(
+        Lattice::sc(),
+        law,
         [Boundary::Free, Boundary::Periodic, Boundary::Periodic],
-    )
-    .unwrap();
-    let mat = Matrices::assemble(&block, &model);
+    );
     let sol = solve_modes(&mat, &options(4.0, 4, &law, false), |_| {}).unwrap();
     assert!(
         sol.messages.iter().any(|m| m.contains("is singular")),

@@ -357,6 +357,26 @@ fn orthonormalize(
     (q, r)
 }
 
+/// `cols` random vectors orthonormal to `basis` (and to each other), taken inside the
+/// operator's range (one application) where the space is `whole` and of lower rank.
+fn fresh_block(
+    basis: MatRef<'_, c64>,
+    cols: usize,
+    rng: &mut Rng,
+    opts: &KrylovOptions,
+    whole: bool,
+    op: &mut impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
+) -> Result<Mat<c64>> {
+    let mut fresh = random_block(basis.nrows(), cols, rng, opts.real_start);
+    if whole {
+        fresh = op(fresh.as_ref())?;
+    }
+    let scale: Vec<f64> = (0..cols).map(|j| col_norm(fresh.as_ref(), j)).collect();
+    project_out(basis, &mut fresh);
+    let (q, _) = orthonormalize(basis, fresh, &scale, rng, opts.real_start);
+    Ok(q)
+}
+
 /// Reallocates the basis V (its first `nv` columns kept) and H (its first `nv` x `k` block
 /// kept) for a subspace of `cap` columns.
 fn enlarge(v: &mut Mat<c64>, h: &mut Mat<c64>, nv: usize, k: usize, cap: usize) {
@@ -605,14 +625,14 @@ pub fn block_krylov_schur(
                 let newv = mul(v.as_ref().subcols(0, k), z.as_ref());
                 let hnew = z.adjoint() * &hk * &z;
                 v.as_mut().subcols_mut(0, take).copy_from(&newv);
-                let mut fresh = random_block(dim, bnew, &mut rng, opts.real_start);
-                if whole {
-                    fresh = op(fresh.as_ref())?;
-                }
-                let scale: Vec<f64> = (0..bnew).map(|j| col_norm(fresh.as_ref(), j)).collect();
-                let locked = v.as_ref().subcols(0, take);
-                project_out(locked, &mut fresh);
-                let (q, _) = orthonormalize(locked, fresh, &scale, &mut rng, opts.real_start);
+                let q = fresh_block(
+                    v.as_ref().subcols(0, take),
+                    bnew,
+                    &mut rng,
+                    opts,
+                    whole,
+                    &mut op,
+                )?;
                 v.as_mut().subcols_mut(take, bnew).copy_from(&q);
                 h.fill(c64::new(0.0, 0.0));
                 h.as_mut().submatrix_mut(0, 0, take, take).copy_from(&hnew);
@@ -668,14 +688,14 @@ pub fn block_krylov_schur(
                 cap = new_cap;
             }
             if extra > 0 && need <= cap {
-                let mut fresh = random_block(dim, extra, &mut rng, opts.real_start);
-                if whole {
-                    fresh = op(fresh.as_ref())?;
-                }
-                let scale: Vec<f64> = (0..extra).map(|j| col_norm(fresh.as_ref(), j)).collect();
-                let vv = v.as_ref().subcols(0, nv);
-                project_out(vv, &mut fresh);
-                let (q, _) = orthonormalize(vv, fresh, &scale, &mut rng, opts.real_start);
+                let q = fresh_block(
+                    v.as_ref().subcols(0, nv),
+                    extra,
+                    &mut rng,
+                    opts,
+                    whole,
+                    &mut op,
+                )?;
                 v.as_mut().subcols_mut(nv, extra).copy_from(&q);
                 // H rows of the new vectors stay zero: Op V_k has no component along them
                 nv += extra;
