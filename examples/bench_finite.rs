@@ -31,6 +31,19 @@ fn vm_hwm_mb() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+fn vm_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1).map(|v| v.parse::<f64>().ok()))
+                .flatten()
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
 fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
     let t0 = Instant::now();
     let l = Lattice::fcc();
@@ -59,7 +72,11 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
     let verbose = std::env::var_os("BENCH_VERBOSE").is_some();
     let sol = solve_modes(&mat, &o, |s| {
         if verbose {
-            eprintln!("  {s}")
+            eprintln!(
+                "  {s} [VmHWM {:.0} MB, RSS {:.0} MB]",
+                vm_hwm_mb(),
+                vm_rss_mb()
+            )
         }
     })
     .unwrap();

@@ -469,8 +469,15 @@ fn target_exactly_at_an_eigenvalue_is_perturbed_and_modes_come_back() {
         .map(|w| w.re)
         .fold(f64::INFINITY, f64::min);
     assert!(w0.is_finite() && w0 > 2.0);
-    for general in [false, true] {
-        let o = options(w0, 12, &law, general);
+    // also with a subspace as large as the whole space, whose Krylov relation reports zero
+    // residuals: there the 12-fold cluster at the target came back with true residuals of
+    // 1e-8 and backward errors of 1e-10 until the exhausted space's pairs were checked
+    // against the operator and refined
+    for (general, whole) in [(false, false), (true, false), (false, true), (true, true)] {
+        let o = ModeOptions {
+            max_dim: whole.then_some(2 * mat.n),
+            ..options(w0, 12, &law, general)
+        };
         let sol = solve_modes(&mat, &o, |_| {}).unwrap();
         let want_path = if general {
             ModePath::ShiftInvertQep
@@ -502,7 +509,12 @@ fn target_exactly_at_an_eigenvalue_is_perturbed_and_modes_come_back() {
             v.missing.len()
         );
         for m in &sol.modes {
-            assert!(m.backward_error <= 1e-13, "backward {:e}", m.backward_error);
+            assert!(
+                m.backward_error <= 1e-13,
+                "general={general}, whole={whole}: backward {:e} at {:?}",
+                m.backward_error,
+                m.omega
+            );
         }
     }
 }

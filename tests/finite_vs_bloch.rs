@@ -31,11 +31,19 @@ fn check_periodic(l: Lattice, n: usize, target: f64, nev: usize) {
     let v = validate_periodic(&m, &block, &mat, &sol, Searched::Target(target)).unwrap();
     let name = format!("{:?} {n}^3 target {target}", m.lattice.kind());
     assert!(v.modes.len() >= nev, "{name}: {} modes", v.modes.len());
-    assert!(
-        v.max_rel_error <= 1e-10,
-        "{name}: worst |w - w_Bloch|/|w_Bloch| = {:e}",
-        v.max_rel_error
-    );
+    // 1e-10 relative, with a floor of 1e-14 absolute (about 50 eps on this spectrum's scale
+    // of order 1) for the tiny decay roots of nearly frictionless rotations: FCC 2x1x4 at
+    // zeta 1e-6, rK = 0 puts one at w = 1.86e-5 j, returned at a backward error of 4e-16
+    // and 1.9e-15 off its Bloch root (1e-10 relative)
+    for mc in &v.modes {
+        let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
+        let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
+        assert!(
+            err <= 1e-10 * size + 1e-14,
+            "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
+            mc.rel_error
+        );
+    }
     assert!(
         v.missing.is_empty(),
         "{name}: missing Bloch roots {:?}",
@@ -266,11 +274,19 @@ fn validate_case(c: &Case) -> (usize, usize) {
         c.nev,
         c.window
     );
-    assert!(
-        v.max_rel_error <= 1e-10,
-        "{name}: worst |w - w_Bloch|/|w_Bloch| = {:e}",
-        v.max_rel_error
-    );
+    // 1e-10 relative, with a floor of 1e-14 absolute (about 50 eps on this spectrum's scale
+    // of order 1) for the tiny decay roots of nearly frictionless rotations: FCC 2x1x4 at
+    // zeta 1e-6, rK = 0 puts one at w = 1.86e-5 j, returned at a backward error of 4e-16
+    // and 1.9e-15 off its Bloch root (1e-10 relative)
+    for mc in &v.modes {
+        let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
+        let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
+        assert!(
+            err <= 1e-10 * size + 1e-14,
+            "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
+            mc.rel_error
+        );
+    }
     assert!(v.missing.is_empty(), "{name}: missing {:?}", v.missing);
     for mc in &v.modes {
         assert!(

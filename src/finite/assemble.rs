@@ -376,17 +376,33 @@ impl Matrices {
 
     /// Q(s) = s^2 M + s D + K (complex) on the shared pattern.
     pub fn pencil(&self, s: C64) -> SparseColMat<usize, faer::c64> {
+        self.on_pattern(self.pencil_values(s))
+    }
+
+    /// The values of [`Matrices::pencil`] alone, in the order of the shared pattern (what a
+    /// factorisation over that pattern needs: a faer matrix would copy the row indices, 8
+    /// bytes per entry, 90 MB on the FCC 10^3 block, alive through the factorisation).
+    pub fn pencil_values(&self, s: C64) -> Vec<faer::c64> {
         let s2 = s * s;
-        let val = self.combine(|k, d, m| {
+        self.combine(|k, d, m| {
             let v = C64::new(k, 0.0) + s * d + s2 * m.unwrap_or(0.0);
             faer::c64::new(v.re, v.im)
-        });
-        SparseColMat::new(self.symbolic(), val)
+        })
     }
 
     /// K - sigma M (real) on the shared pattern.
     pub fn shifted_stiffness(&self, sigma: f64) -> SparseColMat<usize, f64> {
-        let val = self.combine(|k, _, m| k - sigma * m.unwrap_or(0.0));
+        self.on_pattern(self.shifted_stiffness_values(sigma))
+    }
+
+    /// The values of [`Matrices::shifted_stiffness`] alone (see [`Matrices::pencil_values`]).
+    pub fn shifted_stiffness_values(&self, sigma: f64) -> Vec<f64> {
+        self.combine(|k, _, m| k - sigma * m.unwrap_or(0.0))
+    }
+
+    /// A faer matrix of the shared pattern with the given values.
+    pub fn on_pattern<T: Copy>(&self, val: Vec<T>) -> SparseColMat<usize, T> {
+        assert_eq!(val.len(), self.nnz(), "one value per stored entry");
         SparseColMat::new(self.symbolic(), val)
     }
 

@@ -106,18 +106,23 @@ enum Factor<T: faer::traits::ComplexField> {
 }
 
 impl<T: faer::traits::ComplexField + Copy> Factor<T> {
+    /// Factorises the matrix with values `val` on `mat`'s pattern.
     fn new(
         kind: Factorization,
         mat: &Matrices,
-        a: &faer::sparse::SparseColMat<usize, T>,
+        val: Vec<T>,
         ord: &mut Option<Ordering>,
     ) -> Option<Self> {
         match kind {
             Factorization::NestedDissection => {
                 let o = ord.get_or_insert_with(|| Ordering::nested_dissection(mat, ND_LEAF));
-                FrontalLu::factor(o, mat, a.val()).ok().map(Factor::Frontal)
+                FrontalLu::factor(o, mat, &val).ok().map(Factor::Frontal)
             }
-            Factorization::Colamd => a.sp_lu().ok().map(|lu| Factor::Faer(Box::new(lu))),
+            Factorization::Colamd => mat
+                .on_pattern(val)
+                .sp_lu()
+                .ok()
+                .map(|lu| Factor::Faer(Box::new(lu))),
         }
     }
     fn solve_in_place(&self, x: faer::MatMut<'_, T>) {
@@ -396,14 +401,19 @@ fn default_block(o: &ModeOptions) -> usize {
     o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
-/// Default subspace: max(2 want + 4 b, 6 b, 120), and at least 200 for blocks of up to 12
+/// Default subspace: max(2 want + 4 b, 8 b, 120), and at least 200 for blocks of up to 12
 /// columns, whose applications each add little to the space: at 120 they restart often and
 /// stagnate on dense spectra (FCC free 16^3, block 8: 4,088 columns and 71 restarts at 120,
-/// 1,056 and 9 at 200; free 12^3: 728 against 480).
+/// 1,056 and 9 at 200; free 12^3: 728 against 480). 8 b rather than 6 b since convergence is
+/// checked between restarts (`PEEK_RATIO` in `qep::shift_invert`), so a longer cycle no
+/// longer overshoots: FCC periodic 8^3, 10^3, 12^3 with block 24 (the benchmark) took 600,
+/// 624, 696 columns at 6 b without the checks, 576, 552, 672 with them, and 480, 480, 576
+/// at 8 b (10 b: 432, 432, 528, but no faster on 12^3, 27.5 s against 27.0 s, and 25 MB
+/// more on 8^3).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
     let floor = if b <= 12 { 200 } else { 120 };
     o.max_dim
-        .unwrap_or((2 * want + 4 * b).max(6 * b).max(floor))
+        .unwrap_or((2 * want + 4 * b).max(8 * b).max(floor))
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
@@ -889,9 +899,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     let mut ord = None;
     let lu = loop {
         let s = lambda_from_omega(w_shift);
-        let q = mat.pencil(s);
         let a_norm = s.norm_sqr() * nm + s.norm() * nd + nk;
-        let ok = match Factor::new(o.factorization, mat, &q, &mut ord) {
+        let ok = match Factor::new(o.factorization, mat, mat.pencil_values(s), &mut ord) {
             Some(lu) => {
                 let rhs = Mat::<c64>::from_fn(n, 1, |i, _| c64::new(probe(i, 1), probe(i, 2)));
                 let sound = solve_is_sound(
@@ -1726,9 +1735,9 @@ fn solve_proportional(
     let mut attempt = 0;
     let mut ord = None;
     let lu = loop {
-        let a = mat.shifted_stiffness(sigma);
+        let a = mat.shifted_stiffness_values(sigma);
         let a_norm = nk + sigma.abs() * nm;
-        let ok = Factor::new(o.factorization, mat, &a, &mut ord).filter(|lu| {
+        let ok = Factor::new(o.factorization, mat, a, &mut ord).filter(|lu| {
             let rhs = Mat::<f64>::from_fn(n, 1, |i, _| probe(i, 1));
             solve_is_sound(
                 |x: &mut Mat<f64>| lu.solve_in_place(x.as_mut()),

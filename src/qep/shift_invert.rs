@@ -19,6 +19,132 @@ use crate::error::{Error, Result};
 use faer::{c64, Mat, MatMut, MatRef, Par, Side};
 use rayon::prelude::*;
 
+/// Eigenpairs of a small projected matrix (Hermitian part only where `hermitian`).
+fn small_eigen(g: &Mat<c64>, hermitian: bool) -> Result<(Vec<c64>, Mat<c64>)> {
+    let k = g.nrows();
+    let fail = |e| Error::Numerical(format!("Rayleigh-Ritz eigensolver: {e:?}"));
+    if hermitian {
+        let sym = Mat::<c64>::from_fn(k, k, |i, j| (g[(i, j)] + g[(j, i)].conj()) * 0.5);
+        let e = sym.self_adjoint_eigen(Side::Lower).map_err(fail)?;
+        let vals = (0..k).map(|i| c64::new(e.S()[i].re, 0.0)).collect();
+        Ok((vals, e.U().to_owned()))
+    } else {
+        let e = g.eigen().map_err(fail)?;
+        let vals = (0..k).map(|i| e.S()[i]).collect();
+        Ok((vals, e.U().to_owned()))
+    }
+}
+
+/// Indices of `vals` by decreasing modulus.
+fn by_decreasing_modulus(vals: &[c64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..vals.len()).collect();
+    order.sort_by(|&a, &b| vals[b].norm().total_cmp(&vals[a].norm()));
+    order
+}
+
+/// Most sweeps of [`refine_exhausted`].
+const REFINE_SWEEPS: usize = 4;
+
+/// The wanted Ritz pairs of an exhausted space (the basis spans the whole space), checked
+/// and refined against the operator itself. There the Krylov relation has no residual block
+/// and reports every residual as 0, while the basis carries the rounding of its nearly
+/// dependent last blocks: FCC 2^3 periodic, zeta 0, target on a 12-fold eigenvalue (theta
+/// 1336 beside the next at 0.35): true relative residuals 2e-9 to 2e-8 and the modes'
+/// backward errors 1e-10. Each sweep applies the operator once to the wanted vectors and
+/// the next few (`behind`, for a gap), Rayleigh-Ritz on the images (subspace iteration:
+/// each sweep divides a wanted vector's error by theta_j / theta_next), until every wanted
+/// residual meets the tolerance (the last one, a guard, its own).
+fn refine_exhausted(
+    op: &mut impl FnMut(MatRef<'_, c64>) -> Result<Mat<c64>>,
+    x: Mat<c64>,
+    behind: Mat<c64>,
+    values: &[c64],
+    opts: &KrylovOptions,
+    wanted: &Wanted,
+) -> Result<(Vec<c64>, Mat<c64>, Vec<f64>, usize)> {
+    let (dim, take) = (x.nrows(), x.ncols());
+    let all = take + behind.ncols();
+    let mut basis = Mat::<c64>::zeros(dim, all);
+    basis.as_mut().subcols_mut(0, take).copy_from(&x);
+    basis
+        .as_mut()
+        .subcols_mut(take, all - take)
+        .copy_from(&behind);
+    let mut vals = values.to_vec();
+    let mut vecs = x;
+    let mut image = op(basis.as_ref())?;
+    let residual = |img: MatRef<'_, c64>, v: MatRef<'_, c64>, th: &[c64]| -> Vec<f64> {
+        (0..th.len())
+            .map(|j| {
+                let r: f64 = (0..v.nrows())
+                    .map(|i| (img[(i, j)] - th[j] * v[(i, j)]).norm_sqr())
+                    .sum::<f64>()
+                    .sqrt();
+                r / (col_norm(v, j) * th[j].norm().max(f64::MIN_POSITIVE))
+            })
+            .collect()
+    };
+    let met = |res: &[f64]| {
+        res.iter()
+            .enumerate()
+            .all(|(j, &r)| r <= opts.tol || (j + 1 == res.len() && r <= wanted.guard_tol))
+    };
+    let mut res = residual(image.as_ref(), vecs.as_ref(), &vals);
+    let mut applied = all;
+    for _ in 0..REFINE_SWEEPS {
+        if met(&res) {
+            break;
+        }
+        // orthonormal basis of the images, its own images, Rayleigh-Ritz
+        let q = image.qr().compute_thin_Q();
+        let w = op(q.as_ref())?;
+        applied += all;
+        let g = gram(q.as_ref(), w.as_ref());
+        let (th, y) = small_eigen(&g, opts.hermitian)?;
+        let order = by_decreasing_modulus(&th);
+        let ysel = Mat::<c64>::from_fn(all, all, |r, c| y[(r, order[c])]);
+        let mut v = mul(q.as_ref(), ysel.as_ref());
+        let mut img = mul(w.as_ref(), ysel.as_ref());
+        for j in 0..all {
+            let nrm = col_norm(v.as_ref(), j);
+            for i in 0..dim {
+                v[(i, j)] /= nrm;
+                img[(i, j)] /= nrm;
+            }
+        }
+        let new_vals: Vec<c64> = order[..take].iter().map(|&i| th[i]).collect();
+        let new_vecs = v.as_ref().subcols(0, take).to_owned();
+        let new_res = residual(img.as_ref(), new_vecs.as_ref(), &new_vals);
+        // kept only where it helps (the worst wanted residual went down)
+        let worst = |r: &[f64]| r.iter().copied().fold(0.0, f64::max);
+        if worst(&new_res) >= worst(&res) {
+            break;
+        }
+        (vals, vecs, res, image) = (new_vals, new_vecs, new_res, img);
+    }
+    Ok((vals, vecs, res, applied))
+}
+
+/// Whether another block fits before a restart: whole blocks up to the cap, and in a
+/// subspace as large as the whole space a last partial block (then the Rayleigh-Ritz step is
+/// exact).
+fn can_expand(k: usize, nv: usize, cap: usize, space: usize) -> bool {
+    k < nv && (nv + (nv - k) <= cap || nv == space || cap == space)
+}
+
+/// Convergence is also checked between restarts, after every block of b columns, where a
+/// Rayleigh-Ritz step of size k is cheap beside the block's Gram-Schmidt over vectors of
+/// length dim: PEEK_RATIO k^2 <= dim b. A restart cycle adds several blocks and the
+/// iteration could stop only at its end, so up to a cycle of applications overshot (FCC 10^3
+/// periodic, block 24: the verification pass after a 24-fold cluster took a whole cycle of
+/// 3 blocks where its first block settled it; 624 columns before, 552 now). Measured on FCC
+/// 8^3: the dense eigensolver of the k x k Rayleigh-Ritz step takes about 3 ns k^3 and
+/// Gram-Schmidt about 0.8 ns dim k b, so at this ratio the extra step costs at most 15 % of
+/// the Gram-Schmidt of a block (and less beside its solve). Small problems, whose solves are
+/// cheap, keep checking once per cycle. The rule depends only on the sizes, so a run is
+/// reproducible.
+const PEEK_RATIO: usize = 25;
+
 /// Knobs of the iteration.
 #[derive(Debug, Clone)]
 pub struct KrylovOptions {
@@ -185,6 +311,34 @@ fn mul(v: MatRef<'_, c64>, c: MatRef<'_, c64>) -> Mat<c64> {
     let mut out = Mat::<c64>::zeros(v.nrows(), c.ncols());
     add_mul(out.as_mut(), v, c, 1.0);
     out
+}
+
+/// A restart's new basis in place: V[:, ..z.ncols()] <- V[:, ..k] Z, then the `bb` residual
+/// columns V[:, k..k + bb] move to just behind them. One chunk of rows at a time, so no
+/// second copy of the basis is held (it was, 2n x keep entries, the peak of a large
+/// subspace: FCC 8^3 at subspace 240, 472 MB before, 410 MB after).
+fn compress_basis(mut v: MatMut<'_, c64>, k: usize, z: MatRef<'_, c64>, bb: usize) {
+    let keep = z.ncols();
+    debug_assert!(keep <= k && k + bb <= v.ncols());
+    v.as_mut().par_row_chunks_mut(CHUNK).for_each(|mut chunk| {
+        let mut new = Mat::<c64>::zeros(chunk.nrows(), keep);
+        faer::linalg::matmul::matmul(
+            new.as_mut(),
+            faer::Accum::Replace,
+            chunk.as_ref().subcols(0, k),
+            z,
+            c64::new(1.0, 0.0),
+            Par::Seq,
+        );
+        chunk.as_mut().subcols_mut(0, keep).copy_from(&new);
+        // ascending: a destination column keep + j < k + j is either below k or a
+        // residual column already moved
+        for j in 0..bb {
+            for i in 0..chunk.nrows() {
+                chunk[(i, keep + j)] = chunk[(i, k + j)];
+            }
+        }
+    });
 }
 
 /// Orthogonalises `w` against `v` and returns the coefficients: block classical Gram-Schmidt
@@ -489,7 +643,7 @@ pub fn block_krylov_schur(
         // expand
         // a subspace as large as the whole space takes a last partial block (then the
         // Rayleigh-Ritz step is exact); otherwise whole blocks up to the cap
-        while k < nv && (nv + (nv - k) <= cap || nv == space || cap == space) {
+        while can_expand(k, nv, cap, space) {
             let bb = nv - k;
             let x = v.as_ref().subcols(k, bb);
             let mut w = op(x)?;
@@ -551,27 +705,16 @@ pub fn block_krylov_schur(
             }
             k = nv;
             nv += add;
+            if cap < space && PEEK_RATIO * k * k <= dim * bb {
+                break;
+            }
         }
         // Rayleigh-Ritz on H_k
         let tp = std::time::Instant::now();
         let hk = h.as_ref().submatrix(0, 0, k, k).to_owned();
         let hr = h.as_ref().submatrix(k, 0, nv - k, k).to_owned();
-        let (vals, y): (Vec<c64>, Mat<c64>) = if opts.hermitian {
-            let sym = Mat::<c64>::from_fn(k, k, |i, j| (hk[(i, j)] + hk[(j, i)].conj()) * 0.5);
-            let e = sym
-                .self_adjoint_eigen(Side::Lower)
-                .map_err(|e| Error::Numerical(format!("Rayleigh-Ritz eigensolver: {e:?}")))?;
-            let vals = (0..k).map(|i| c64::new(e.S()[i].re, 0.0)).collect();
-            (vals, e.U().to_owned())
-        } else {
-            let e = hk
-                .eigen()
-                .map_err(|e| Error::Numerical(format!("Rayleigh-Ritz eigensolver: {e:?}")))?;
-            let vals = (0..k).map(|i| e.S()[i]).collect();
-            (vals, e.U().to_owned())
-        };
-        let mut order: Vec<usize> = (0..k).collect();
-        order.sort_by(|&a, &b| vals[b].norm().total_cmp(&vals[a].norm()));
+        let (vals, y) = small_eigen(&hk, opts.hermitian)?;
+        let order = by_decreasing_modulus(&vals);
         let sorted: Vec<c64> = order.iter().map(|&i| vals[i]).collect();
         let mut res = vec![0.0; k];
         for (pos, &i) in order.iter().enumerate() {
@@ -622,9 +765,8 @@ pub fn block_krylov_schur(
             if bnew > 0 && take + 2 * bnew <= cap {
                 let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
                 let z = ysel.qr().compute_thin_Q();
-                let newv = mul(v.as_ref().subcols(0, k), z.as_ref());
+                compress_basis(v.as_mut(), k, z.as_ref(), 0);
                 let hnew = z.adjoint() * &hk * &z;
-                v.as_mut().subcols_mut(0, take).copy_from(&newv);
                 let q = fresh_block(
                     v.as_ref().subcols(0, take),
                     bnew,
@@ -653,10 +795,22 @@ pub fn block_krylov_schur(
                     x[(i, j)] /= n;
                 }
             }
+            let (mut values, mut residuals) = (sorted[..take].to_vec(), res[..take].to_vec());
+            if nv == k && k > take {
+                // an exhausted space has no residual block, so the Krylov relation's
+                // residuals read 0: its rounding is checked and corrected explicitly
+                let extra = b.min(k - take);
+                let ysel = Mat::<c64>::from_fn(k, extra, |r, c| y[(r, order[take + c])]);
+                let behind = mul(vk, ysel.as_ref());
+                let applied;
+                (values, x, residuals, applied) =
+                    refine_exhausted(&mut op, x, behind, &values, opts, &wanted)?;
+                applications += applied;
+            }
             return Ok(KrylovOutcome {
-                values: sorted[..take].to_vec(),
+                values,
                 vectors: x,
-                residuals: res[..take].to_vec(),
+                residuals,
                 applications,
                 block_applications,
                 restarts: restart,
@@ -666,6 +820,10 @@ pub fn block_krylov_schur(
                 rayleigh_ritz: prof[2] + prof[3],
                 verified: verifications > 0 && take <= verified_take,
             });
+        }
+        if can_expand(k, nv, cap, space) {
+            // a check between blocks: the subspace is not full yet
+            continue;
         }
         if restart >= opts.max_restarts {
             return Err(Error::Numerical(format!(
@@ -719,13 +877,9 @@ pub fn block_krylov_schur(
         // orthonormal basis Z of the kept Ritz vectors
         let ysel = Mat::<c64>::from_fn(k, keep, |r, c| y[(r, order[c])]);
         let z = ysel.qr().compute_thin_Q();
-        let vk = v.as_ref().subcols(0, k);
-        let newv = mul(vk, z.as_ref());
-        let resid = v.as_ref().subcols(k, bb).to_owned();
+        compress_basis(v.as_mut(), k, z.as_ref(), bb);
         let hnew = z.adjoint() * &hk * &z;
         let hrnew = &hr * &z;
-        v.as_mut().subcols_mut(0, keep).copy_from(&newv);
-        v.as_mut().subcols_mut(keep, bb).copy_from(&resid);
         h.fill(c64::new(0.0, 0.0));
         h.as_mut().submatrix_mut(0, 0, keep, keep).copy_from(&hnew);
         h.as_mut()
