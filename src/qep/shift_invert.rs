@@ -61,7 +61,7 @@ fn refine_exhausted(
     values: &[c64],
     opts: &KrylovOptions,
     wanted: &Wanted,
-) -> Result<(Vec<c64>, Mat<c64>, Vec<f64>, usize)> {
+) -> Result<Refined> {
     let (dim, take) = (x.nrows(), x.ncols());
     let all = take + behind.ncols();
     let mut basis = Mat::<c64>::zeros(dim, all);
@@ -122,7 +122,21 @@ fn refine_exhausted(
         }
         (vals, vecs, res, image) = (new_vals, new_vecs, new_res, img);
     }
-    Ok((vals, vecs, res, applied))
+    Ok(Refined {
+        values: vals,
+        vectors: vecs,
+        residuals: res,
+        applications: applied,
+    })
+}
+
+/// The outcome of [`refine_exhausted`].
+struct Refined {
+    values: Vec<c64>,
+    vectors: Mat<c64>,
+    residuals: Vec<f64>,
+    /// Operator applications it spent (columns).
+    applications: usize,
 }
 
 /// Whether another block fits before a restart: whole blocks up to the cap, and in a
@@ -802,10 +816,9 @@ pub fn block_krylov_schur(
                 let extra = b.min(k - take);
                 let ysel = Mat::<c64>::from_fn(k, extra, |r, c| y[(r, order[take + c])]);
                 let behind = mul(vk, ysel.as_ref());
-                let applied;
-                (values, x, residuals, applied) =
-                    refine_exhausted(&mut op, x, behind, &values, opts, &wanted)?;
-                applications += applied;
+                let r = refine_exhausted(&mut op, x, behind, &values, opts, &wanted)?;
+                (values, x, residuals) = (r.values, r.vectors, r.residuals);
+                applications += r.applications;
             }
             return Ok(KrylovOutcome {
                 values,
