@@ -159,6 +159,11 @@ fn can_expand(k: usize, nv: usize, cap: usize, space: usize) -> bool {
 /// reproducible.
 const PEEK_RATIO: usize = 25;
 
+/// The checks between restarts start once the worst wanted residual of a Rayleigh-Ritz step
+/// is within this factor of the tolerance (a few blocks from convergence at the rates seen);
+/// earlier they would only add eigensolves.
+const PEEK_NEAR: f64 = 1e4;
+
 /// Knobs of the iteration.
 #[derive(Debug, Clone)]
 pub struct KrylovOptions {
@@ -652,6 +657,8 @@ pub fn block_krylov_schur(
     let mut verified_take = 0usize;
     // the most wanted values converged so far, and the restart at which that count last grew
     let mut best_converged = 0usize;
+    // the last Rayleigh-Ritz step found the wanted set near convergence (see `PEEK_NEAR`)
+    let mut near = false;
     let mut last_progress = 0usize;
     loop {
         // expand
@@ -719,7 +726,7 @@ pub fn block_krylov_schur(
             }
             k = nv;
             nv += add;
-            if cap < space && PEEK_RATIO * k * k <= dim * bb {
+            if cap < space && near && PEEK_RATIO * k * k <= dim * bb {
                 break;
             }
         }
@@ -744,6 +751,8 @@ pub fn block_krylov_schur(
         prof[2] += tp.elapsed().as_secs_f64();
         let wanted = required(&sorted);
         let want = wanted.count.max(1);
+        let worst = res[..want.min(k)].iter().copied().fold(0.0, f64::max);
+        near = worst <= PEEK_NEAR * opts.tol;
         let mut converged = res.iter().take_while(|&&r| r <= opts.tol).count();
         if converged + 1 == want && want <= k && res[want - 1] <= wanted.guard_tol {
             converged = want;
