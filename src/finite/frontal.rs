@@ -262,6 +262,7 @@ pub struct FrontalLu<T: ComplexField> {
     n: usize,
     stored: usize,
     lu_fronts: usize,
+    parallel_splits: usize,
 }
 
 /// Error when a front's pivot block is singular.
@@ -350,6 +351,176 @@ fn ldl_panel<T: ComplexField + Copy>(mut p: MatMut<'_, T>, par: Par) -> Result<(
     ldl_panel(p.submatrix_mut(c1, c1, m - c1, c2), par)
 }
 
+/// What every front's factorisation reads.
+struct FactorContext<'a, T> {
+    ord: &'a Ordering,
+    mat: &'a Matrices,
+    val: &'a [T],
+    growth: f64,
+}
+
+/// The factored fronts of a subtree and its update of the boundary.
+struct SubtreeFactor<T: ComplexField> {
+    /// (node, factor) in postorder.
+    nums: Vec<(usize, NodeNum<T>)>,
+    /// The root's update matrix F22 - L21 D L21^T (lower triangle), None without boundary.
+    update: Option<Mat<T>>,
+    stored: usize,
+    lu_fronts: usize,
+    /// Nodes whose two child subtrees were factorised in parallel.
+    parallel_splits: usize,
+}
+
+/// Update-matrix entries (b^2 of each child) up to which sibling subtrees are factorised in
+/// parallel, one per thread with sequential products inside: the small fronts low in the
+/// tree gain nothing from faer's parallel products, which the fronts above keep. The bound
+/// keeps the two subtrees' extra working memory small (2^21 entries: 32 MB complex).
+const PAR_FACTOR_MAX_UPDATE: usize = 1 << 20;
+
+/// Predicted flops below which a subtree is not worth a parallel task.
+const PAR_FACTOR_MIN_FLOPS: f64 = 1e7;
+
+impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
+    /// Real flops of factorising the subtree of node `i` (as [`Ordering::flops`]).
+    fn subtree_flops(&self, i: usize) -> f64 {
+        let nd = &self.ord.nodes[i];
+        let (a, b) = (6.0 * nd.own.len() as f64, 6.0 * nd.bnd.len() as f64);
+        let own = 8.0 * (2.0 * a * a * a / 3.0 + 2.0 * a * a * b + a * b * b);
+        own + nd
+            .children
+            .iter()
+            .map(|&c| self.subtree_flops(c))
+            .sum::<f64>()
+    }
+
+    /// Factorises the subtree of node `i`: its children's subtrees (in parallel where both
+    /// are mid-sized, see [`PAR_FACTOR_MAX_UPDATE`]), then its own front. `loc` is scratch
+    /// (all usize::MAX on entry and exit).
+    fn subtree(&self, i: usize, loc: &mut [usize], par: Par) -> Result<SubtreeFactor<T>, Singular> {
+        let nd = &self.ord.nodes[i];
+        let ch = &nd.children;
+        let parallel = ch.len() == 2
+            && matches!(par, Par::Rayon(_))
+            && ch.iter().all(|&c| {
+                let b = 6 * self.ord.nodes[c].bnd.len();
+                b * b <= PAR_FACTOR_MAX_UPDATE && self.subtree_flops(c) >= PAR_FACTOR_MIN_FLOPS
+            });
+        let kids: Vec<SubtreeFactor<T>> = if parallel {
+            let mut loc2 = vec![usize::MAX; loc.len()];
+            let (x, y) = rayon::join(
+                || self.subtree(ch[0], loc, Par::Seq),
+                || self.subtree(ch[1], &mut loc2, Par::Seq),
+            );
+            vec![x?, y?]
+        } else {
+            ch.iter()
+                .map(|&c| self.subtree(c, loc, par))
+                .collect::<Result<_, _>>()?
+        };
+        let mut nums = Vec::new();
+        let mut updates = Vec::with_capacity(kids.len());
+        let (mut stored, mut lu_fronts) = (0usize, 0usize);
+        let mut parallel_splits = usize::from(parallel);
+        for (&c, k) in ch.iter().zip(kids) {
+            nums.extend(k.nums);
+            stored += k.stored;
+            lu_fronts += k.lu_fronts;
+            parallel_splits += k.parallel_splits;
+            if let Some(u) = k.update {
+                updates.push((c, u));
+            }
+        }
+        for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
+            loc[v] = l;
+        }
+        let front = self.front(i, &updates, loc, par);
+        for &v in nd.own.iter().chain(nd.bnd.iter()) {
+            loc[v] = usize::MAX;
+        }
+        drop(updates);
+        let (num, update, st, lu) = front?;
+        nums.push((i, num));
+        Ok(SubtreeFactor {
+            nums,
+            update,
+            stored: stored + st,
+            lu_fronts: lu_fronts + usize::from(lu),
+            parallel_splits,
+        })
+    }
+
+    /// Assembles and factorises front `i` from its children's `updates`: its factor, its
+    /// update matrix, the stored entries, and whether it fell back to LU.
+    #[allow(clippy::type_complexity)]
+    fn front(
+        &self,
+        i: usize,
+        updates: &[(usize, Mat<T>)],
+        loc: &[usize],
+        par: Par,
+    ) -> Result<(NodeNum<T>, Option<Mat<T>>, usize, bool), Singular> {
+        let (ord, mat, val, growth) = (self.ord, self.mat, self.val, self.growth);
+        let nd = &ord.nodes[i];
+        let a = 6 * nd.own.len();
+        let b = 6 * nd.bnd.len();
+        let (mut p, mut f22) = FrontalLu::assemble(ord, i, mat, val, updates, loc);
+        if a == 0 {
+            return Ok((NodeNum::Empty, (b > 0).then_some(f22), 0, false));
+        }
+        let lim = T::Real::from_f64_impl(growth);
+        let ok = growth > 0.0
+            && ldl_panel(p.as_mut(), par).is_ok()
+            && (0..a).all(|j| {
+                p.col_as_slice(j)[j + 1..]
+                    .iter()
+                    .all(|v| T::abs_impl(v) <= lim)
+            });
+        let (num, stored, lu) = if ok {
+            if b > 0 {
+                // F22 -= L21 D L21^T (lower triangle)
+                let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
+                faer::linalg::matmul::triangular::matmul(
+                    f22.as_mut(),
+                    BlockStructure::TriangularLower,
+                    faer::Accum::Add,
+                    p.as_ref().subrows(a, b),
+                    BlockStructure::Rectangular,
+                    w.transpose(),
+                    BlockStructure::Rectangular,
+                    neg_one::<T>(),
+                    par,
+                );
+            }
+            let stored = p.nrows() * a - a * (a - 1) / 2;
+            (NodeNum::Ldl { l: p }, stored, false)
+        } else {
+            drop(p);
+            let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc);
+            f22 = f0;
+            let f11 = Mat::<T>::from_fn(a, a, |r, c| if r >= c { p0[(r, c)] } else { p0[(c, r)] });
+            let lu = f11.partial_piv_lu();
+            drop(f11);
+            let mut x = p0.as_ref().subrows(a, b).transpose().to_owned();
+            if b > 0 {
+                lu.solve_in_place(x.as_mut());
+                faer::linalg::matmul::triangular::matmul(
+                    f22.as_mut(),
+                    BlockStructure::TriangularLower,
+                    faer::Accum::Add,
+                    p0.as_ref().subrows(a, b),
+                    BlockStructure::Rectangular,
+                    x.as_ref(),
+                    BlockStructure::Rectangular,
+                    neg_one::<T>(),
+                    par,
+                );
+            }
+            (NodeNum::Lu { lu, x }, a * a + a * b, true)
+        };
+        Ok((num, (b > 0).then_some(f22), stored, lu))
+    }
+}
+
 impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
     /// b x b F22 (lower triangle), from the original entries of the own columns and the
@@ -359,7 +530,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         i: usize,
         mat: &Matrices,
         val: &[T],
-        updates: &[Option<Mat<T>>],
+        updates: &[(usize, Mat<T>)],
         loc: &[usize],
     ) -> (Mat<T>, Mat<T>) {
         let nd = &ord.nodes[i];
@@ -386,9 +557,8 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
                 }
             }
         }
-        for &c in &ord.nodes[i].children {
-            let Some(u) = &updates[c] else { continue };
-            let cb = &ord.nodes[c].bnd;
+        for (c, u) in updates {
+            let cb = &ord.nodes[*c].bnd;
             let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();
             for (kj, &gj0) in cm.iter().enumerate() {
                 for cjj in 0..6 {
@@ -421,116 +591,54 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Factorises the matrix with the block pattern of `mat` and values `val` (on that
     /// pattern, symmetric).
     pub fn factor(ord: &Ordering, mat: &Matrices, val: &[T]) -> Result<Self, Singular> {
-        Self::factor_with(ord, mat, val, LDL_GROWTH)
+        Self::factor_with(ord, mat, val, LDL_GROWTH, faer::get_global_parallelism())
     }
 
-    /// [`Self::factor`] with the multiplier bound of the LDL^T (0: every front by LU).
+    /// [`Self::factor`] with the multiplier bound of the LDL^T (0: every front by LU) and
+    /// the parallelism (sequential: no subtree runs in parallel either).
     fn factor_with(
         ord: &Ordering,
         mat: &Matrices,
         val: &[T],
         growth: f64,
+        par: Par,
     ) -> Result<Self, Singular> {
         let n = mat.n;
         let ns = n / 6;
-        let par = faer::get_global_parallelism();
         let mut loc = vec![usize::MAX; ns];
-        let mut updates: Vec<Option<Mat<T>>> = (0..ord.nodes.len()).map(|_| None).collect();
-        let mut nums = Vec::with_capacity(ord.nodes.len());
-        let mut stored = 0usize;
-        let mut lu_fronts = 0usize;
-        for (i, nd) in ord.nodes.iter().enumerate() {
-            let a = 6 * nd.own.len();
-            let b = 6 * nd.bnd.len();
-            for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
-                loc[v] = l;
-            }
-            let (mut p, mut f22) = Self::assemble(ord, i, mat, val, &updates, &loc);
-            let num = if a == 0 {
-                NodeNum::Empty
-            } else {
-                let lim = T::Real::from_f64_impl(growth);
-                let ok = growth > 0.0
-                    && ldl_panel(p.as_mut(), par).is_ok()
-                    && (0..a).all(|j| {
-                        p.col_as_slice(j)[j + 1..]
-                            .iter()
-                            .all(|v| T::abs_impl(v) <= lim)
-                    });
-                if ok {
-                    if b > 0 {
-                        // F22 -= L21 D L21^T (lower triangle)
-                        let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
-                        faer::linalg::matmul::triangular::matmul(
-                            f22.as_mut(),
-                            BlockStructure::TriangularLower,
-                            faer::Accum::Add,
-                            p.as_ref().subrows(a, b),
-                            BlockStructure::Rectangular,
-                            w.transpose(),
-                            BlockStructure::Rectangular,
-                            neg_one::<T>(),
-                            par,
-                        );
-                    }
-                    stored += p.nrows() * a - a * (a - 1) / 2;
-                    NodeNum::Ldl { l: p }
-                } else {
-                    drop(p);
-                    let (p0, f0) = Self::assemble(ord, i, mat, val, &updates, &loc);
-                    f22 = f0;
-                    let f11 = Mat::<T>::from_fn(
-                        a,
-                        a,
-                        |r, c| {
-                            if r >= c {
-                                p0[(r, c)]
-                            } else {
-                                p0[(c, r)]
-                            }
-                        },
-                    );
-                    let lu = f11.partial_piv_lu();
-                    drop(f11);
-                    let mut x = p0.as_ref().subrows(a, b).transpose().to_owned();
-                    if b > 0 {
-                        lu.solve_in_place(x.as_mut());
-                        faer::linalg::matmul::triangular::matmul(
-                            f22.as_mut(),
-                            BlockStructure::TriangularLower,
-                            faer::Accum::Add,
-                            p0.as_ref().subrows(a, b),
-                            BlockStructure::Rectangular,
-                            x.as_ref(),
-                            BlockStructure::Rectangular,
-                            neg_one::<T>(),
-                            par,
-                        );
-                    }
-                    lu_fronts += 1;
-                    stored += a * a + a * b;
-                    NodeNum::Lu { lu, x }
-                }
-            };
-            for &c in &nd.children {
-                updates[c] = None;
-            }
-            for &v in nd.own.iter().chain(nd.bnd.iter()) {
-                loc[v] = usize::MAX;
-            }
-            if b > 0 {
-                updates[i] = Some(f22);
-            }
-            nums.push(num);
-        }
-        let mut cmap = vec![Vec::new(); ord.nodes.len()];
+        let ctx = FactorContext {
+            ord,
+            mat,
+            val,
+            growth,
+        };
+        let mut slots: Vec<Option<NodeNum<T>>> = (0..ord.nodes.len()).map(|_| None).collect();
+        let (mut stored, mut lu_fronts, mut parallel_splits) = (0usize, 0usize, 0usize);
         let mut has_parent = vec![false; ord.nodes.len()];
+        for nd in &ord.nodes {
+            for &c in &nd.children {
+                has_parent[c] = true;
+            }
+        }
+        for root in (0..ord.nodes.len()).filter(|&i| !has_parent[i]) {
+            let out = ctx.subtree(root, &mut loc, par)?;
+            for (i, num) in out.nums {
+                slots[i] = Some(num);
+            }
+            stored += out.stored;
+            lu_fronts += out.lu_fronts;
+            parallel_splits += out.parallel_splits;
+        }
+        let nums: Vec<NodeNum<T>> = slots
+            .into_iter()
+            .map(|x| x.unwrap_or(NodeNum::Empty))
+            .collect();
+        let mut cmap = vec![Vec::new(); ord.nodes.len()];
         for nd in &ord.nodes {
             for (l, &v) in nd.own.iter().chain(nd.bnd.iter()).enumerate() {
                 loc[v] = l;
             }
             for &c in &nd.children {
-                has_parent[c] = true;
                 cmap[c] = ord.nodes[c].bnd.iter().map(|&v| loc[v]).collect();
             }
             for &v in nd.own.iter().chain(nd.bnd.iter()) {
@@ -551,6 +659,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             n,
             stored,
             lu_fronts,
+            parallel_splits,
         })
     }
 
@@ -801,6 +910,11 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         self.stored
     }
 
+    /// Nodes whose two child subtrees were factorised in parallel.
+    pub fn parallel_splits(&self) -> usize {
+        self.parallel_splits
+    }
+
     /// Fronts that fell back from LDL^T to a partial-pivoting LU.
     pub fn lu_fronts(&self) -> usize {
         self.lu_fronts
@@ -842,7 +956,14 @@ mod tests {
                 (8, 0.0),
             ] {
                 let ord = Ordering::nested_dissection(&mat, leaf);
-                let lu = FrontalLu::factor_with(&ord, &mat, q.val(), growth).unwrap();
+                let lu = FrontalLu::factor_with(
+                    &ord,
+                    &mat,
+                    q.val(),
+                    growth,
+                    faer::get_global_parallelism(),
+                )
+                .unwrap();
                 if growth == 0.0 {
                     assert!(lu.lu_fronts() > 0);
                 }
@@ -868,6 +989,50 @@ mod tests {
         }
     }
 
+    /// Sibling subtrees factorised in parallel (each with sequential products) give the
+    /// same solve as the sequential factorisation, and a residual at rounding level.
+    #[test]
+    fn subtree_parallel_factorisation_matches_the_sequential_one() {
+        let l = Lattice::fcc();
+        let m = Model::new(
+            l.clone(),
+            ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let b = Block::uniform(&l, [6, 6, 6], Boundary::Periodic).unwrap();
+        let mat = Matrices::assemble(&b, &m);
+        let s = num_complex::Complex64::new(0.0, 1.0);
+        let val = mat.pencil_values(s);
+        let ord = Ordering::nested_dissection(&mat, 24);
+        let two = Par::rayon(2);
+        let seq = FrontalLu::factor_with(&ord, &mat, &val, LDL_GROWTH, Par::Seq).unwrap();
+        let parl = FrontalLu::factor_with(&ord, &mat, &val, LDL_GROWTH, two).unwrap();
+        assert_eq!(seq.parallel_splits(), 0);
+        assert!(parl.parallel_splits() > 0, "no subtree ran in parallel");
+        assert_eq!(seq.entries(), parl.entries());
+        let rhs = Mat::<c64>::from_fn(mat.n, 2, |i, j| {
+            c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
+        });
+        let (mut x, mut y) = (rhs.clone(), rhs.clone());
+        seq.solve_in_place(x.as_mut());
+        parl.solve_in_place(y.as_mut());
+        let scale = x.norm_l2();
+        assert!((&x - &y).norm_l2() <= 1e-13 * scale);
+        for j in 0..2 {
+            let ys: Vec<num_complex::Complex64> = (0..mat.n)
+                .map(|i| num_complex::Complex64::new(y[(i, j)].re, y[(i, j)].im))
+                .collect();
+            let r = mat.apply_pencil(s, &ys);
+            let err = (0..mat.n)
+                .map(|i| {
+                    (r[i] - num_complex::Complex64::new(rhs[(i, j)].re, rhs[(i, j)].im)).norm()
+                })
+                .fold(0.0, f64::max);
+            assert!(err < 1e-10, "residual {err:e}");
+        }
+    }
+
     #[test]
     fn frontal_solve_of_an_indefinite_real_matrix() {
         // K - sigma M inside the spectrum: real symmetric indefinite, where unpivoted
@@ -885,7 +1050,14 @@ mod tests {
             let a = mat.shifted_stiffness(sigma);
             for (leaf, growth) in [(8, LDL_GROWTH), (8, 0.0), (1000, LDL_GROWTH)] {
                 let ord = Ordering::nested_dissection(&mat, leaf);
-                let lu = FrontalLu::factor_with(&ord, &mat, a.val(), growth).unwrap();
+                let lu = FrontalLu::factor_with(
+                    &ord,
+                    &mat,
+                    a.val(),
+                    growth,
+                    faer::get_global_parallelism(),
+                )
+                .unwrap();
                 let rhs = Mat::<f64>::from_fn(mat.n, 2, |i, j| ((i * 5 + 3 * j) % 13) as f64 - 6.0);
                 let mut x = rhs.clone();
                 lu.solve_in_place(x.as_mut());
