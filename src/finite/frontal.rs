@@ -377,6 +377,19 @@ struct SubtreeFactor<T: ComplexField> {
 /// keeps the two subtrees' extra working memory small (2^21 entries: 32 MB complex).
 const PAR_FACTOR_MAX_UPDATE: usize = 1 << 20;
 
+/// Hands the allocator's free memory back to the system. A subtree factorised on another
+/// thread frees its fronts and update matrices into that thread's arena (glibc), where the
+/// fronts above, on this thread, cannot reuse them: FCC 8^3 periodic kept 40-50 MB more after
+/// the factorisation and peaked at up to 450 MB against 404 MB sequentially.
+fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim has no preconditions; it only returns memory the allocator holds
+    // free (no live allocation is touched).
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 /// Predicted flops below which a subtree is not worth a parallel task.
 const PAR_FACTOR_MIN_FLOPS: f64 = 1e7;
 
@@ -411,6 +424,7 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
                 || self.subtree(ch[0], loc, Par::Seq),
                 || self.subtree(ch[1], &mut loc2, Par::Seq),
             );
+            release_free_memory();
             vec![x?, y?]
         } else {
             ch.iter()
