@@ -161,13 +161,11 @@ fn plan(scene: &Scene) -> Result<Plan> {
             }
         }
         // the finite solver's defaults (finite::eigs): block = max_cluster in [4, 24],
-        // subspace max(2 nev + 4 block, 6 block, 120), at least 200 for a block of up to 12
+        // subspace max(2 nev + 4 block, 8 block, 120), at least 200 for a block of up to 12
         let periodic = b.boundary.contains(&Boundary::Periodic);
         let bs = max_cluster(periodic).clamp(4, 24);
         let nev = if m.window.is_some() { 20 } else { m.nev };
-        let basis = (2 * nev + 4 * bs)
-            .max(6 * bs)
-            .max(if bs <= 12 { 200 } else { 120 });
+        let basis = grainwave::finite::eigs::default_subspace(bs, nev);
         let est = estimate_memory(&scene.model.lattice, c, b.boundary, basis, m.dense);
         if let Some(avail) = available_memory() {
             if est.bytes > avail {

@@ -66,7 +66,7 @@ pub struct ModeOptions {
     pub tol: f64,
     /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: max(2 nev + 4 block, 6 block, 120), at least 200 for a
+    /// Krylov subspace size (None: max(2 nev + 4 block, 8 block, 120), at least 200 for a
     /// block of up to 12).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
@@ -411,9 +411,14 @@ fn default_block(o: &ModeOptions) -> usize {
 /// at 8 b (10 b: 432, 432, 528, but no faster on 12^3, 27.5 s against 27.0 s, and 25 MB
 /// more on 8^3).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
+    o.max_dim.unwrap_or(default_subspace(b, want))
+}
+
+/// The default Krylov subspace for block `b` and `want` wanted values (see
+/// `default_max_dim`); also what the scene runner's memory estimate assumes.
+pub fn default_subspace(b: usize, want: usize) -> usize {
     let floor = if b <= 12 { 200 } else { 120 };
-    o.max_dim
-        .unwrap_or((2 * want + 4 * b).max(8 * b).max(floor))
+    (2 * want + 4 * b).max(8 * b).max(floor)
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
