@@ -4,7 +4,7 @@
 //! curves; and the modes obey the equations of motion in time (RK4).
 
 use grainwave::analysis::time_domain::recover_frequency;
-use grainwave::analysis::validate::{cloud, validate_periodic, Searched};
+use grainwave::analysis::validate::{cloud, validate_periodic, Searched, Validation};
 use grainwave::bloch::BlochSolver;
 use grainwave::finite::assemble::Matrices;
 use grainwave::finite::block::{Block, Boundary};
@@ -31,19 +31,7 @@ fn check_periodic(l: Lattice, n: usize, target: f64, nev: usize) {
     let v = validate_periodic(&m, &block, &mat, &sol, Searched::Target(target)).unwrap();
     let name = format!("{:?} {n}^3 target {target}", m.lattice.kind());
     assert!(v.modes.len() >= nev, "{name}: {} modes", v.modes.len());
-    // 1e-10 relative, with a floor of 1e-14 absolute (about 50 eps on this spectrum's scale
-    // of order 1) for the tiny decay roots of nearly frictionless rotations: FCC 2x1x4 at
-    // zeta 1e-6, rK = 0 puts one at w = 1.86e-5 j, returned at a backward error of 4e-16
-    // and 1.9e-15 off its Bloch root (1e-10 relative)
-    for mc in &v.modes {
-        let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
-        let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
-        assert!(
-            err <= 1e-10 * size + 1e-14,
-            "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
-            mc.rel_error
-        );
-    }
+    assert_near_bloch(&name, &v);
     assert!(
         v.missing.is_empty(),
         "{name}: missing Bloch roots {:?}",
@@ -240,6 +228,22 @@ struct Case {
     general: bool,
 }
 
+/// Every mode within 1e-10 relative of its Bloch root, with a floor of 1e-14 absolute (about
+/// 50 eps on this spectrum's scale of order 1) for the tiny decay roots of nearly
+/// frictionless rotations: FCC 2x1x4 at zeta 1e-6, rK = 0 puts one at w = 1.86e-5 j, returned
+/// at a backward error of 4e-16 and 1.9e-15 off its Bloch root (1e-10 relative).
+fn assert_near_bloch(name: &str, v: &Validation) {
+    for mc in &v.modes {
+        let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
+        let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
+        assert!(
+            err <= 1e-10 * size + 1e-14,
+            "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
+            mc.rel_error
+        );
+    }
+}
+
 fn validate_case(c: &Case) -> (usize, usize) {
     let (zeta, rk, rd, q) = c.law;
     let m = Model::new(
@@ -274,19 +278,7 @@ fn validate_case(c: &Case) -> (usize, usize) {
         c.nev,
         c.window
     );
-    // 1e-10 relative, with a floor of 1e-14 absolute (about 50 eps on this spectrum's scale
-    // of order 1) for the tiny decay roots of nearly frictionless rotations: FCC 2x1x4 at
-    // zeta 1e-6, rK = 0 puts one at w = 1.86e-5 j, returned at a backward error of 4e-16
-    // and 1.9e-15 off its Bloch root (1e-10 relative)
-    for mc in &v.modes {
-        let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
-        let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
-        assert!(
-            err <= 1e-10 * size + 1e-14,
-            "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
-            mc.rel_error
-        );
-    }
+    assert_near_bloch(&name, &v);
     assert!(v.missing.is_empty(), "{name}: missing {:?}", v.missing);
     for mc in &v.modes {
         assert!(
