@@ -18,12 +18,13 @@ use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions};
 use grainwave::model::{ContactLaw, Lattice, Model};
 use std::time::Instant;
 
-fn vm_hwm_mb() -> f64 {
+/// A memory line of /proc/self/status ("VmHWM": peak resident, "VmRSS": resident now), MB.
+fn status_mb(key: &str) -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
+                .find(|l| l.starts_with(key) && l[key.len()..].starts_with(':'))
                 .and_then(|l| l.split_whitespace().nth(1).map(|v| v.parse::<f64>().ok()))
                 .flatten()
         })
@@ -31,17 +32,12 @@ fn vm_hwm_mb() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+fn vm_hwm_mb() -> f64 {
+    status_mb("VmHWM")
+}
+
 fn vm_rss_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
-                .and_then(|l| l.split_whitespace().nth(1).map(|v| v.parse::<f64>().ok()))
-                .flatten()
-        })
-        .map(|kb| kb / 1024.0)
-        .unwrap_or(f64::NAN)
+    status_mb("VmRSS")
 }
 
 fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
