@@ -981,24 +981,11 @@ mod tests {
                 if growth == 0.0 {
                     assert!(lu.lu_fronts() > 0);
                 }
-                let rhs = Mat::<c64>::from_fn(mat.n, 3, |i, j| {
-                    c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
-                });
+                let rhs = test_rhs(mat.n, 3);
                 let mut x = rhs.clone();
                 lu.solve_in_place(x.as_mut());
-                for j in 0..3 {
-                    let xs: Vec<num_complex::Complex64> = (0..mat.n)
-                        .map(|i| num_complex::Complex64::new(x[(i, j)].re, x[(i, j)].im))
-                        .collect();
-                    let y = mat.apply_pencil(s, &xs);
-                    let err: f64 = (0..mat.n)
-                        .map(|i| {
-                            (y[i] - num_complex::Complex64::new(rhs[(i, j)].re, rhs[(i, j)].im))
-                                .norm()
-                        })
-                        .fold(0.0, f64::max);
-                    assert!(err < 1e-10, "{:?} leaf {leaf}: residual {err:e}", l.kind());
-                }
+                let err = max_residual(&mat, s, &x, &rhs);
+                assert!(err < 1e-10, "{:?} leaf {leaf}: residual {err:e}", l.kind());
             }
         }
     }
@@ -1025,26 +1012,43 @@ mod tests {
         assert_eq!(seq.parallel_splits(), 0);
         assert!(parl.parallel_splits() > 0, "no subtree ran in parallel");
         assert_eq!(seq.entries(), parl.entries());
-        let rhs = Mat::<c64>::from_fn(mat.n, 2, |i, j| {
-            c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
-        });
+        let rhs = test_rhs(mat.n, 2);
         let (mut x, mut y) = (rhs.clone(), rhs.clone());
         seq.solve_in_place(x.as_mut());
         parl.solve_in_place(y.as_mut());
         let scale = x.norm_l2();
         assert!((&x - &y).norm_l2() <= 1e-13 * scale);
-        for j in 0..2 {
-            let ys: Vec<num_complex::Complex64> = (0..mat.n)
-                .map(|i| num_complex::Complex64::new(y[(i, j)].re, y[(i, j)].im))
-                .collect();
-            let r = mat.apply_pencil(s, &ys);
-            let err = (0..mat.n)
-                .map(|i| {
-                    (r[i] - num_complex::Complex64::new(rhs[(i, j)].re, rhs[(i, j)].im)).norm()
-                })
-                .fold(0.0, f64::max);
-            assert!(err < 1e-10, "residual {err:e}");
-        }
+        let err = max_residual(&mat, s, &y, &rhs);
+        assert!(err < 1e-10, "residual {err:e}");
+    }
+
+    /// A patterned complex right-hand side, n x cols.
+    fn test_rhs(n: usize, cols: usize) -> Mat<c64> {
+        Mat::<c64>::from_fn(n, cols, |i, j| {
+            c64::new(((i * 7 + j) % 11) as f64 - 5.0, ((i + 3 * j) % 5) as f64)
+        })
+    }
+
+    /// max |Q(s) x - rhs| over the entries of every column.
+    fn max_residual(
+        mat: &Matrices,
+        s: num_complex::Complex64,
+        x: &Mat<c64>,
+        rhs: &Mat<c64>,
+    ) -> f64 {
+        (0..x.ncols())
+            .map(|j| {
+                let xs: Vec<num_complex::Complex64> = (0..mat.n)
+                    .map(|i| num_complex::Complex64::new(x[(i, j)].re, x[(i, j)].im))
+                    .collect();
+                let y = mat.apply_pencil(s, &xs);
+                (0..mat.n)
+                    .map(|i| {
+                        (y[i] - num_complex::Complex64::new(rhs[(i, j)].re, rhs[(i, j)].im)).norm()
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
     }
 
     #[test]
