@@ -155,8 +155,8 @@ fn can_expand(k: usize, nv: usize, cap: usize, space: usize) -> bool {
 /// 8^3: the dense eigensolver of the k x k Rayleigh-Ritz step takes about 3 ns k^3 and
 /// Gram-Schmidt about 0.8 ns dim k b, so at this ratio the extra step costs at most 15 % of
 /// the Gram-Schmidt of a block (and less beside its solve). Small problems, whose solves are
-/// cheap, keep checking once per cycle. The rule depends only on the sizes, so a run is
-/// reproducible.
+/// cheap, keep checking once per cycle. The rule depends on sizes and residuals only (not on
+/// measured times), so a run is reproducible.
 const PEEK_RATIO: usize = 25;
 
 /// The checks between restarts start once the worst wanted residual of a Rayleigh-Ritz step
