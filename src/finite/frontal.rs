@@ -953,14 +953,7 @@ mod tests {
             (Lattice::bcc(), Boundary::Free),
             (Lattice::sc(), Boundary::Periodic),
         ] {
-            let m = Model::new(
-                l.clone(),
-                ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
-                0.4,
-            )
-            .unwrap();
-            let b = Block::uniform(&l, [3, 4, 2], bd).unwrap();
-            let mat = Matrices::assemble(&b, &m);
+            let mat = block_matrices(&l, 0.05, [3, 4, 2], bd);
             let s = num_complex::Complex64::new(0.01, 1.1);
             let q = mat.pencil(s);
             for (leaf, growth) in [
@@ -994,15 +987,7 @@ mod tests {
     /// same solve as the sequential factorisation, and a residual at rounding level.
     #[test]
     fn subtree_parallel_factorisation_matches_the_sequential_one() {
-        let l = Lattice::fcc();
-        let m = Model::new(
-            l.clone(),
-            ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
-            0.4,
-        )
-        .unwrap();
-        let b = Block::uniform(&l, [6, 6, 6], Boundary::Periodic).unwrap();
-        let mat = Matrices::assemble(&b, &m);
+        let mat = block_matrices(&Lattice::fcc(), 0.05, [6, 6, 6], Boundary::Periodic);
         let s = num_complex::Complex64::new(0.0, 1.0);
         let val = mat.pencil_values(s);
         let ord = Ordering::nested_dissection(&mat, 24);
@@ -1020,6 +1005,14 @@ mod tests {
         assert!((&x - &y).norm_l2() <= 1e-13 * scale);
         let err = max_residual(&mat, s, &y, &rhs);
         assert!(err < 1e-10, "residual {err:e}");
+    }
+
+    /// M, D, K of a uniform block at damping `zeta` (rK 1, rD 0.5, Q 0.4).
+    fn block_matrices(l: &Lattice, zeta: f64, cells: [usize; 3], bd: Boundary) -> Matrices {
+        let law = ContactLaw::nondimensional(zeta, 1.0, 0.5).unwrap();
+        let m = Model::new(l.clone(), law, 0.4).unwrap();
+        let b = Block::uniform(l, cells, bd).unwrap();
+        Matrices::assemble(&b, &m)
     }
 
     /// A patterned complex right-hand side, n x cols.
@@ -1055,15 +1048,7 @@ mod tests {
     fn frontal_solve_of_an_indefinite_real_matrix() {
         // K - sigma M inside the spectrum: real symmetric indefinite, where unpivoted
         // elimination can meet small pivots (those fronts fall back to LU)
-        let l = Lattice::fcc();
-        let m = Model::new(
-            l.clone(),
-            ContactLaw::nondimensional(0.0, 1.0, 0.5).unwrap(),
-            0.4,
-        )
-        .unwrap();
-        let b = Block::uniform(&l, [3, 3, 4], Boundary::Periodic).unwrap();
-        let mat = Matrices::assemble(&b, &m);
+        let mat = block_matrices(&Lattice::fcc(), 0.0, [3, 3, 4], Boundary::Periodic);
         for sigma in [0.37, 1.21, 2.9] {
             let a = mat.shifted_stiffness(sigma);
             for (leaf, growth) in [(8, LDL_GROWTH), (8, 0.0), (1000, LDL_GROWTH)] {
