@@ -561,6 +561,26 @@ fn contamination_from_a_nearly_degenerate_cluster_is_no_bloch_wave() {
     assert_eq!((modes, required), (30, 30));
 }
 
+/// A cluster grouped at the relative tolerance can hold nearly degenerate roots that differ by
+/// more than the validation's bound: SC 4x1x3 at zeta 1e-6, rK 2, rD 0.1, `--general`,
+/// target 2 (a random scan, session 7) has six roots at Re w = 1.41421356237 in one cluster,
+/// four with Im w = 1.889e-6 and two with 2.000e-6. Each rotated Bloch wave got the cluster's
+/// mean, 5.2e-8 off both, and 6 roots were counted missing; from the QEP within each
+/// (cluster, k) group they match the Bloch roots to rounding.
+#[test]
+fn nearly_degenerate_roots_in_one_cluster_keep_their_own_frequencies() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::sc(),
+        cells: [4, 1, 3],
+        law: (1e-6, 2.0, 0.1, 0.4),
+        target: 2.0,
+        nev: 20,
+        window: None,
+        general: true,
+    });
+    assert_eq!((modes, required), (21, 21));
+}
+
 /// Nearly undamped and frictionless (zeta 1e-6, rK 0, rD 0.5): 96 rotations without stiffness
 /// are exact simple zeros, and the rotations' decay roots (w ~ 1e-5 j) sit next to them. FCC
 /// 2x1x4, target 0.1, nev 1 (a random scan, session 6): 174 of the 181 roots of the zero group

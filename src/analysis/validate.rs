@@ -97,6 +97,159 @@ pub fn project(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<P
     )
 }
 
+/// Frequencies (and vectors) of the rotated Bloch waves from the QEP itself rather than from
+/// their cluster's mean. Clusters are grouped at a relative tolerance, so one can hold nearly
+/// degenerate roots further apart than the validation's bound: SC 4x1x3 at zeta 1e-6, rK 2,
+/// rD 0.1, target 2 (a random scan, session 7) has Re w = 1.41421356237 with Im w = 1.889e-6
+/// (four roots) and 2.000e-6 (two) in one cluster, and the mean put all six 5e-8 off.
+/// Inside each (cluster, k) group the Bloch waves of distinct roots can be mixed as well, so
+/// the group's QEP is projected (M-orthonormal basis, a companion matrix of size 2p), its p
+/// roots nearest the mean give the vectors, and each w is the root of its vector's Rayleigh
+/// functional (factor-form quadratic forms, which keep Im w's relative accuracy). A group is
+/// left as it was where a new w falls outside twice the cluster's spread.
+fn ritz_in_bloch_groups(
+    model: &Model,
+    block: &Block,
+    mat: &Matrices,
+    sol: &ModeSolution,
+    projected: &mut [ProjectedMode],
+) -> Result<()> {
+    let ks = crate::analysis::projection::wave_vector_grid(&model.lattice, block)?;
+    let pos = block.positions();
+    let mass6 = model.mass_diagonal();
+    let mut groups: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
+    for (i, pm) in projected.iter().enumerate() {
+        groups.entry((pm.source, pm.k_index)).or_default().push(i);
+    }
+    let refined: Vec<(Vec<usize>, Vec<(C64, Vec<C64>)>)> = groups
+        .into_par_iter()
+        .filter_map(|((source, _), idx)| {
+            let cluster = sol.modes[source].cluster;
+            let ws: Vec<C64> = sol
+                .modes
+                .iter()
+                .filter(|m| m.cluster == cluster)
+                .map(|m| m.omega)
+                .collect();
+            let mean = ws.iter().sum::<C64>() / ws.len() as f64;
+            let zero = ws
+                .iter()
+                .all(|w| w.norm() <= crate::finite::eigs::ZERO_ROOT_TOL);
+            if ws.len() < 2 || zero {
+                return None;
+            }
+            let spread = ws.iter().map(|w| (w - mean).norm()).fold(0.0, f64::max);
+            let vs: Vec<Vec<C64>> = idx.iter().map(|&i| flat(&projected[i].vector)).collect();
+            let new = group_ritz(mat, &vs, mean)?;
+            let bound = 2.0 * spread + 1e-12 * mean.norm();
+            new.iter()
+                .all(|(w, _)| (w - mean).norm() <= bound)
+                .then_some((idx, new))
+        })
+        .collect();
+    for (idx, new) in refined {
+        for (i, (w, x)) in idx.into_iter().zip(new) {
+            let pm = &mut projected[i];
+            pm.vector = crate::finite::eigs::per_sphere(&x);
+            pm.weight =
+                crate::analysis::projection::spectrum(pos, &mass6, &pm.vector, &[ks[pm.k_index]])
+                    [0]
+                .0;
+            pm.omega = w;
+        }
+    }
+    Ok(())
+}
+
+/// Rayleigh-Ritz on the QEP in the span of `vs`: the p roots nearest `near` with their vectors,
+/// each w the root of its vector's Rayleigh functional (see [`ritz_in_bloch_groups`]). None
+/// where the vectors are dependent or the small eigensolver fails.
+fn group_ritz(mat: &Matrices, vs: &[Vec<C64>], near: C64) -> Option<Vec<(C64, Vec<C64>)>> {
+    let p = vs.len();
+    let mdot = |a: &[C64], b: &[C64]| -> C64 {
+        a.iter()
+            .zip(b)
+            .zip(&mat.mass)
+            .map(|((x, y), m)| x.conj() * y * *m)
+            .sum()
+    };
+    // M-orthonormal basis (Gram-Schmidt twice)
+    let mut q: Vec<Vec<C64>> = Vec::with_capacity(p);
+    for v in vs {
+        let mut x = v.clone();
+        let n0 = mdot(&x, &x).re.sqrt();
+        for _ in 0..2 {
+            for b in &q {
+                let c = mdot(b, &x);
+                x.iter_mut().zip(b).for_each(|(xi, bi)| *xi -= c * bi);
+            }
+        }
+        let nx = mdot(&x, &x).re.sqrt();
+        if !(nx > 1e-8 * n0) {
+            return None;
+        }
+        x.iter_mut().for_each(|xi| *xi /= nx);
+        q.push(x);
+    }
+    let lambda_near = crate::qep::lambda_from_omega(near);
+    let roots: Vec<(C64, Vec<C64>)> = if p == 1 {
+        vec![(lambda_near, q.pop()?)]
+    } else {
+        // projected D and K (Hermitian parts), companion [[0, I], [-K_p, -D_p]]
+        let mut y = vec![C64::new(0.0, 0.0); mat.n];
+        let mut proj = |val: &[f64]| -> Vec<Vec<C64>> {
+            let mut g = vec![vec![C64::new(0.0, 0.0); p]; p];
+            for j in 0..p {
+                mat.apply_sym(val, &q[j], &mut y);
+                for i in 0..p {
+                    g[i][j] = q[i].iter().zip(&y).map(|(a, b)| a.conj() * b).sum();
+                }
+            }
+            (0..p)
+                .map(|i| (0..p).map(|j| (g[i][j] + g[j][i].conj()) * 0.5).collect())
+                .collect()
+        };
+        let (dp, kp) = (proj(&mat.d), proj(&mat.k));
+        let c = |z: C64| faer::c64::new(z.re, z.im);
+        let comp = faer::Mat::<faer::c64>::from_fn(2 * p, 2 * p, |i, j| match (i < p, j < p) {
+            (true, true) => c(C64::new(0.0, 0.0)),
+            (true, false) => c(C64::new(f64::from(u8::from(j - p == i)), 0.0)),
+            (false, true) => c(-kp[i - p][j]),
+            (false, false) => c(-dp[i - p][j - p]),
+        });
+        let e = comp.eigen().ok()?;
+        let mut order: Vec<usize> = (0..2 * p).collect();
+        let lam = |j: usize| C64::new(e.S()[j].re, e.S()[j].im);
+        order.sort_by(|&a, &b| {
+            (lam(a) - lambda_near)
+                .norm()
+                .total_cmp(&(lam(b) - lambda_near).norm())
+        });
+        order
+            .into_iter()
+            .take(p)
+            .map(|j| {
+                let u = e.U();
+                let mut x = vec![C64::new(0.0, 0.0); mat.n];
+                for (t, b) in q.iter().enumerate() {
+                    let yt = C64::new(u[(t, j)].re, u[(t, j)].im);
+                    x.iter_mut().zip(b).for_each(|(xi, bi)| *xi += yt * bi);
+                }
+                (lam(j), x)
+            })
+            .collect()
+    };
+    roots
+        .into_iter()
+        .map(|(l, x)| {
+            let m = mat.mass_form(&x);
+            let (k, d) = mat.forms(&x);
+            let (root, _) = crate::qep::small::quadratic_roots(m, d, k, l);
+            (m > 0.0 && root.is_finite()).then(|| (crate::qep::omega_from_lambda(root), x))
+        })
+        .collect()
+}
+
 /// Validates the modes of a periodic block against the Bloch solver.
 pub fn validate_periodic(
     model: &Model,
@@ -106,7 +259,8 @@ pub fn validate_periodic(
     searched: Searched,
 ) -> Result<Validation> {
     let ks = block.allowed_wave_vectors()?;
-    let projected = project(model, block, sol)?;
+    let mut projected = project(model, block, sol)?;
+    ritz_in_bloch_groups(model, block, mat, sol, &mut projected)?;
     let solver = BlochSolver::new(model.clone())?;
     let points: Vec<BlochPoint> = ks
         .par_iter()

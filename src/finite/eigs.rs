@@ -318,7 +318,7 @@ fn to_complex(t: &[f64]) -> Vec<C64> {
     t.iter().map(|&v| C64::new(v, 0.0)).collect()
 }
 
-fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
+pub(crate) fn per_sphere(x: &[C64]) -> Vec<[C64; 6]> {
     let nrm = x
         .iter()
         .map(|v| v.norm_sqr())
