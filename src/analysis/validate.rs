@@ -121,7 +121,7 @@ fn ritz_in_bloch_groups(
     for (i, pm) in projected.iter().enumerate() {
         groups.entry((pm.source, pm.k_index)).or_default().push(i);
     }
-    let refined: Vec<(Vec<usize>, Vec<(C64, Vec<C64>)>)> = groups
+    let refined: Vec<(Vec<usize>, Vec<RitzPair>)> = groups
         .into_par_iter()
         .filter_map(|((source, _), idx)| {
             let cluster = sol.modes[source].cluster;
@@ -161,10 +161,13 @@ fn ritz_in_bloch_groups(
     Ok(())
 }
 
+/// A frequency w with its vector (all DOFs).
+type RitzPair = (C64, Vec<C64>);
+
 /// Rayleigh-Ritz on the QEP in the span of `vs`: the p roots nearest `near` with their vectors,
 /// each w the root of its vector's Rayleigh functional (see [`ritz_in_bloch_groups`]). None
 /// where the vectors are dependent or the small eigensolver fails.
-fn group_ritz(mat: &Matrices, vs: &[Vec<C64>], near: C64) -> Option<Vec<(C64, Vec<C64>)>> {
+fn group_ritz(mat: &Matrices, vs: &[Vec<C64>], near: C64) -> Option<Vec<RitzPair>> {
     let p = vs.len();
     let mdot = |a: &[C64], b: &[C64]| -> C64 {
         a.iter()
@@ -185,7 +188,7 @@ fn group_ritz(mat: &Matrices, vs: &[Vec<C64>], near: C64) -> Option<Vec<(C64, Ve
             }
         }
         let nx = mdot(&x, &x).re.sqrt();
-        if !(nx > 1e-8 * n0) {
+        if nx.is_nan() || nx <= 1e-8 * n0 {
             return None;
         }
         x.iter_mut().for_each(|xi| *xi /= nx);
