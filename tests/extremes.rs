@@ -1000,7 +1000,15 @@ fn a_nearly_exhausted_krylov_space_stays_orthonormal_at_zero_tangential_stiffnes
     let model = Model::new(Lattice::fcc(), law, 0.4).unwrap();
     let block = Block::uniform(&model.lattice, [2, 2, 2], Boundary::Periodic).unwrap();
     let mat = Matrices::assemble(&block, &model);
-    for (general, max_dim) in [(false, 150), (false, 120), (false, 170), (true, 150)] {
+    // the proportional path iterates on the 96 translations only (the free rotations are
+    // reported exactly), where 120 to 170 are the whole space and 90 is nearly exhausted
+    for (general, max_dim) in [
+        (false, 150),
+        (false, 120),
+        (false, 170),
+        (false, 90),
+        (true, 150),
+    ] {
         let o = ModeOptions {
             max_dim: Some(max_dim),
             ..options(1.0, 12, &law, general)

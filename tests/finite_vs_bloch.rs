@@ -455,8 +455,9 @@ fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
 /// rK = rD = zeta = 0 on SC: every rotation and whole lines of translations are free, the
 /// Krylov space exhausts itself, and the random vectors that replace dependent ones (outside
 /// the operator's range) came back as roots w = +-1.7e7j in the window 0:0.2. Genuine Ritz
-/// values are bounded below by 1 / (mu_max + |sigma|); the huge zero cluster itself is still
-/// cut (a known limitation, which the solver's note names).
+/// values are bounded below by 1 / (mu_max + |sigma|). The zero cluster (136 roots) was cut
+/// too, until the free rotations were taken out of the iteration and reported exactly
+/// (session 8): the 17 line mechanisms left fit in one block, and the set is complete.
 #[test]
 fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
     let m = Model::new(
@@ -487,7 +488,9 @@ fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
     }
     let v = validate_periodic(&m, &block, &mat, &sol, Searched::Window(0.0, 0.2)).unwrap();
     assert!(v.max_rel_error <= 1e-12, "{:e}", v.max_rel_error);
-    assert!(sol
+    assert!(v.missing.is_empty(), "missing {:?}", v.missing);
+    assert_eq!((v.modes.len(), v.required), (136, 136));
+    assert!(!sol
         .messages
         .iter()
         .any(|t| t.contains("it may have more members")));
@@ -579,6 +582,126 @@ fn nearly_degenerate_roots_in_one_cluster_keep_their_own_frequencies() {
         general: true,
     });
     assert_eq!((modes, required), (21, 21));
+}
+
+/// The same on a heavily damped, nearly frictionless block: FCC 1x3x3 at zeta 0.05, rK 0.01,
+/// rD 3, Q 0.1, `--general`, target 0.1 (a random scan, session 6: off by 9.05e-9 with the
+/// cluster's mean, against validate's 1e-9).
+#[test]
+fn slow_overdamped_roots_in_one_cluster_keep_their_own_frequencies() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [1, 3, 3],
+        law: (0.05, 0.01, 3.0, 0.1),
+        target: 0.1,
+        nev: 20,
+        window: None,
+        general: true,
+    });
+    assert_eq!((modes, required), (25, 25));
+}
+
+/// Frictionless blocks (rK = 0) have three free rotations per sphere: exact double roots
+/// w = 0 with a unit vector each, a null space larger than a Krylov block spans. The
+/// proportional path now keeps them out of its Lanczos iteration and reports them exactly
+/// (the general path did already), the rigid-body modes are deflated without their parts on
+/// those DOFs (on SC a rigid rotation is null too, and its rotation part is one of them),
+/// and zeros the iteration finds (line mechanisms) join the exact ones in one cluster.
+/// Before (random scans, sessions 6 and 7): FCC 1x3x2 at zeta 0, target 0: 4 zeros missing;
+/// SC 4x2x2 at zeta 0: 10 missing; SC 2x4x2 at zeta 1e-6, rD 0, window 0:0.5: 12 missing on
+/// the proportional path and 90 with `--general`.
+#[test]
+fn free_rotations_leave_the_iteration_and_zero_clusters_come_back_whole() {
+    for (lattice, cells, law, target, window, general, count) in [
+        (
+            Lattice::fcc(),
+            [1, 3, 2],
+            (0.0, 0.0, 0.0, 0.4),
+            0.0,
+            None,
+            false,
+            158,
+        ),
+        (
+            Lattice::sc(),
+            [4, 2, 2],
+            (0.0, 0.0, 0.0, 0.4),
+            0.0,
+            None,
+            false,
+            136,
+        ),
+        (
+            Lattice::sc(),
+            [2, 4, 2],
+            (1e-6, 0.0, 0.0, 0.4),
+            0.1,
+            Some((0.0, 0.5)),
+            false,
+            136,
+        ),
+        (
+            Lattice::sc(),
+            [2, 4, 2],
+            (1e-6, 0.0, 0.0, 0.4),
+            0.1,
+            Some((0.0, 0.5)),
+            true,
+            136,
+        ),
+    ] {
+        let (modes, required) = validate_case(&Case {
+            lattice,
+            cells,
+            law,
+            target,
+            nev: 20,
+            window,
+            general,
+        });
+        assert_eq!(
+            (modes, required),
+            (count, count),
+            "{cells:?} general {general}"
+        );
+    }
+}
+
+/// A start vector's components along the deflated rigid-body modes are amplified by
+/// 1 / |sigma| in (K - sigma M)^-1; unprojected, their rounding leaks into the other modes.
+/// SC 1x2x1 at zeta 0, rK 0, target 0: two spheres whose only contacts join them along y, so
+/// the one genuine mode is w = 2 (u_y opposite); with the operator's input not projected
+/// (a version of this session's change) it came back 1.3e-11 off.
+#[test]
+fn deflated_directions_do_not_leak_into_the_other_modes() {
+    let m = Model::new(
+        Lattice::sc(),
+        ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap(),
+        0.4,
+    )
+    .unwrap();
+    let block = Block::uniform(&m.lattice, [1, 2, 1], Boundary::Periodic).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: 0.0,
+        nev: 4,
+        proportional: m.law.proportional_factor(),
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let nonzero: Vec<_> = sol
+        .modes
+        .iter()
+        .filter(|md| md.omega.norm() > 1e-8)
+        .collect();
+    assert_eq!(nonzero.len(), 2);
+    for md in nonzero {
+        assert!(
+            (md.omega.re.abs() - 2.0).abs() <= 4.0 * f64::EPSILON && md.omega.im == 0.0,
+            "{}",
+            md.omega
+        );
+    }
 }
 
 /// Nearly undamped and frictionless (zeta 1e-6, rK 0, rD 0.5): 96 rotations without stiffness

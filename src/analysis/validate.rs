@@ -34,7 +34,8 @@ pub struct ModeCheck {
     pub branch: Option<Branch>,
     pub bloch_omega: [f64; 2],
     /// |w_finite - w_Bloch| / |w_Bloch|; absolute for (nearly) free modes, |w_Bloch| <= 1e-12
-    /// (exact zeros within 1e-12, as in the Bloch solver).
+    /// (exact zeros within 1e-12, as in the Bloch solver). The worse of the rotated wave's w
+    /// and the solver's value it stands for (the cluster member nearest it).
     pub rel_error: f64,
     /// Backward error of the (rotated) mode on the global sparse M, D, K.
     pub backward_error: f64,
@@ -62,9 +63,33 @@ pub struct Validation {
 impl Validation {
     /// Worst error within `tol`, weights 1 within `tol`, nothing missing.
     pub fn passes(&self, tol: f64) -> bool {
-        self.max_rel_error <= tol
-            && self.missing.is_empty()
-            && (1.0 - self.min_weight) <= tol.max(1e-10)
+        self.failures(tol).is_empty()
+    }
+
+    /// What fails at `tol`, one line each (empty when it passes).
+    pub fn failures(&self, tol: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.max_rel_error > tol {
+            out.push(format!(
+                "a mode is {:.2e} (relative) from its Bloch root",
+                self.max_rel_error
+            ));
+        }
+        if !self.missing.is_empty() {
+            out.push(format!(
+                "{} Bloch roots inside the searched set were not found",
+                self.missing.len()
+            ));
+        }
+        if 1.0 - self.min_weight > tol.max(1e-10) {
+            out.push(format!(
+                "a rotated mode is a pure Bloch wave only to a weight of 1 - {:.1e}: a \
+                 cluster is not translation invariant (cut), or nearly degenerate roots carry \
+                 each other at about residual / gap (a smaller --tol sharpens their vectors)",
+                1.0 - self.min_weight
+            ));
+        }
+        out
     }
 }
 
@@ -107,13 +132,18 @@ pub fn project(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<P
 /// roots nearest the mean give the vectors, and each w is the root of its vector's Rayleigh
 /// functional (factor-form quadratic forms, which keep Im w's relative accuracy). A group is
 /// left as it was where a new w falls outside twice the cluster's spread.
+///
+/// Returns, per projected mode, the solver's own value it stands for (the cluster member
+/// nearest the new w; the mode's w where nothing changed), so that the solver's frequencies
+/// are still checked against the Bloch roots, not only those of the refined vectors.
 fn ritz_in_bloch_groups(
     model: &Model,
     block: &Block,
     mat: &Matrices,
     sol: &ModeSolution,
     projected: &mut [ProjectedMode],
-) -> Result<()> {
+) -> Result<Vec<C64>> {
+    let mut solver_values: Vec<C64> = projected.iter().map(|pm| pm.omega).collect();
     let ks = crate::analysis::projection::wave_vector_grid(&model.lattice, block)?;
     let pos = block.positions();
     let mass6 = model.mass_diagonal();
@@ -121,7 +151,8 @@ fn ritz_in_bloch_groups(
     for (i, pm) in projected.iter().enumerate() {
         groups.entry((pm.source, pm.k_index)).or_default().push(i);
     }
-    let refined: Vec<(Vec<usize>, Vec<RitzPair>)> = groups
+    type Refined = (Vec<usize>, Vec<RitzPair>, Vec<C64>);
+    let refined: Vec<Refined> = groups
         .into_par_iter()
         .filter_map(|((source, _), idx)| {
             let cluster = sol.modes[source].cluster;
@@ -142,13 +173,22 @@ fn ritz_in_bloch_groups(
             let vs: Vec<Vec<C64>> = idx.iter().map(|&i| flat(&projected[i].vector)).collect();
             let new = group_ritz(mat, &vs, mean)?;
             let bound = 2.0 * spread + 1e-12 * mean.norm();
-            new.iter()
-                .all(|(w, _)| (w - mean).norm() <= bound)
-                .then_some((idx, new))
+            if new.iter().any(|(w, _)| (w - mean).norm() > bound) {
+                return None;
+            }
+            let nearest = |w: C64| {
+                ws.iter()
+                    .copied()
+                    .min_by(|a, b| (a - w).norm().total_cmp(&(b - w).norm()))
+                    .unwrap_or(w)
+            };
+            let own = new.iter().map(|(w, _)| nearest(*w)).collect();
+            Some((idx, new, own))
         })
         .collect();
-    for (idx, new) in refined {
-        for (i, (w, x)) in idx.into_iter().zip(new) {
+    for (idx, new, own) in refined {
+        for ((i, (w, x)), o) in idx.into_iter().zip(new).zip(own) {
+            solver_values[i] = o;
             let pm = &mut projected[i];
             pm.vector = crate::finite::eigs::per_sphere(&x);
             pm.weight =
@@ -158,7 +198,7 @@ fn ritz_in_bloch_groups(
             pm.omega = w;
         }
     }
-    Ok(())
+    Ok(solver_values)
 }
 
 /// A frequency w with its vector (all DOFs).
@@ -263,7 +303,7 @@ pub fn validate_periodic(
 ) -> Result<Validation> {
     let ks = block.allowed_wave_vectors()?;
     let mut projected = project(model, block, sol)?;
-    ritz_in_bloch_groups(model, block, mat, sol, &mut projected)?;
+    let solver_values = ritz_in_bloch_groups(model, block, mat, sol, &mut projected)?;
     let solver = BlochSolver::new(model.clone())?;
     let points: Vec<BlochPoint> = ks
         .par_iter()
@@ -271,13 +311,14 @@ pub fn validate_periodic(
         .collect::<Result<_>>()?;
     let roots: Vec<Vec<(C64, Branch)>> = points.iter().map(bloch_roots).collect();
     let mut modes = Vec::new();
-    for pm in &projected {
+    for (pm, &own) in projected.iter().zip(&solver_values) {
         let (bw, br) = roots[pm.k_index]
             .iter()
             .copied()
             .min_by(|a, b| (a.0 - pm.omega).norm().total_cmp(&(b.0 - pm.omega).norm()))
             .unwrap();
-        let rel = (pm.omega - bw).norm() / bw.norm().max(f64::MIN_POSITIVE);
+        // the rotated wave's w and the solver's own value it stands for, both against the root
+        let err = (pm.omega - bw).norm().max((own - bw).norm());
         modes.push(ModeCheck {
             omega: [pm.omega.re, pm.omega.im],
             k: pm.k,
@@ -285,9 +326,9 @@ pub fn validate_periodic(
             branch: Some(br),
             bloch_omega: [bw.re, bw.im],
             rel_error: if bw.norm() <= 1e-12 {
-                (pm.omega - bw).norm()
+                err
             } else {
-                rel
+                err / bw.norm()
             },
             backward_error: mat.backward_error(pm.omega, &flat(&pm.vector)),
         });

@@ -139,10 +139,12 @@ pub fn run(a: Args) -> Result<()> {
             v.required,
             v.missing.len()
         );
-        if !v.passes(a.max_rel_error) {
+        let failures = v.failures(a.max_rel_error);
+        if !failures.is_empty() {
             eprintln!(
-                "error: validation failed (tolerance {:.1e})",
-                a.max_rel_error
+                "error: validation failed (tolerance {:.1e}): {}",
+                a.max_rel_error,
+                failures.join("; ")
             );
             std::process::exit(2);
         }

@@ -958,13 +958,18 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // zero modes (mechanisms: free BCC and SC surfaces, the BCC H-point counter-rotation)
     // are found only if the first round's wanted set reaches w = 0, by the real symmetric
     // problem of K + D, and the iteration is repeated with them deflated too
-    let rigid = mat.rigid_modes();
-    let label = rigid_description(&rigid, 0);
     // the reduced linearisation keeps v = lambda u off the structural DOFs, so the deflated
     // vectors must vanish there (free blocks' rigid rotations and rotation-only mechanisms do
-    // not: those rounds keep the full linearisation)
+    // not: those rounds keep the full linearisation). The isolated DOFs leave the QEP
+    // altogether, and K and D do not see them, so the rigid-body modes are deflated less their
+    // components there (SC 2x4x2 at rK = rD = 0, zeta 1e-6, window 0:0.5, `--general`: with
+    // whole rigid rotations beside mechanisms zero off those DOFs the deflated set was not
+    // M-orthonormal, and every root of the window came back missing)
     let structural = mat.structural_zeros();
     let isolated = mat.isolated_dofs();
+    let rigid_whole = mat.rigid_modes();
+    let label = rigid_description(&rigid_whole, 0);
+    let rigid = off_dofs(rigid_whole.clone(), &isolated, &mat.mass);
     let reduced = |null: &[Vec<f64>]| -> Removed<'_> {
         let clear = |dofs: &[usize]| null.iter().all(|t| dofs.iter().all(|&i| t[i] == 0.0));
         if clear(&structural) && clear(&isolated) {
@@ -1005,7 +1010,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
             messages.push(m);
             let mut null = rigid.clone();
             null.extend(mech.iter().cloned());
-            let label = rigid_description(&rigid, mech.len());
+            let label = rigid_description(&rigid_whole, mech.len());
             round_messages.clear();
             let r = round(o, &null, &label, &mut round_messages, log)?;
             messages.extend(round_messages);
@@ -1019,7 +1024,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     {
         let mech = off_dofs(mechanisms(mat, o, &rigid, log)?, &isolated, &mat.mass);
         if !mech.is_empty() && mech.len() <= MAX_MECHANISMS {
-            let label = rigid_description(&rigid, mech.len());
+            let label = rigid_description(&rigid_whole, mech.len());
             let m = format!(
                 "the wanted modes reach w = 0, where {} mechanisms (K U = D U = 0 beyond the \
                  rigid-body modes) are defective double roots: the iteration was repeated with \
@@ -1619,10 +1624,33 @@ fn finish_modes(
             .map(|i| mode(C64::new(0.0, 0.0), &zero_vector(i), 0))
             .collect::<Vec<_>>(),
     );
-    let shift_ids = usize::from(nz > 0);
+    // zeros the iteration found (mechanisms) join the exact ones: a zero cluster split in two
+    // is not translation invariant in either part (SC 4x2x2 at zeta 0, rK 0, target 0: the
+    // deflated rigid rotations are sums of line mechanisms at several k)
+    let zero_ids: Vec<usize> = sel
+        .iter()
+        .filter(|&&(i, _)| nz > 0 && ws[i].norm() <= ZERO_ROOT_TOL)
+        .map(|&(_, c)| c)
+        .collect();
+    let mut ids: Vec<Option<usize>> = Vec::new();
+    let mut next = usize::from(nz > 0);
+    let mut id_of = |c: usize| -> usize {
+        if zero_ids.contains(&c) {
+            return 0;
+        }
+        if ids.len() <= c {
+            ids.resize(c + 1, None);
+        }
+        *ids[c].get_or_insert_with(|| {
+            next += 1;
+            next - 1
+        })
+    };
+    let cluster_ids: Vec<usize> = sel.iter().map(|&(_, c)| id_of(c)).collect();
     modes.extend(
         sel.par_iter()
-            .map(|&(i, c)| mode(ws[i], &xs[owner[i]], c + shift_ids))
+            .zip(&cluster_ids)
+            .map(|(&(i, _), &c)| mode(ws[i], &xs[owner[i]], c))
             .collect::<Vec<_>>(),
     );
     modes
@@ -1782,20 +1810,40 @@ fn solve_proportional(
     // w = sqrt(mu) would turn the Ritz values' rounding into sqrt(eps) (FCC 2^3 free: six
     // rigid modes at +-1e-8, some imaginary): deflated from the iteration, reported exactly
     let at_zero = o.target == 0.0 && o.window.is_none();
-    let null = mat.rigid_modes();
+    // DOFs that K (and so D = c K) does not touch (rotations at kt = 0) are exact double
+    // roots w = 0 with a unit vector each, decoupled from K - sigma M: a null space of three
+    // per sphere, more than a Krylov block spans (FCC 1x3x2 at zeta 0, rK 0, target 0: 72 of
+    // them beside the 3 translations, and the zero cluster came back cut, 4 zeros missing).
+    // As on the QEP path they are kept out of the iteration and reported exactly; the
+    // rigid-body modes are deflated without their components there (a rigid rotation less
+    // its rotations is still a null vector, since K does not see those DOFs)
+    let rigid = mat.rigid_modes();
+    let label = rigid_description(&rigid, 0);
+    let isolated_dofs = mat.isolated_dofs();
+    let isolated = &isolated_dofs[..];
+    let null = off_dofs(rigid, isolated, &mat.mass);
+    // the iteration runs on the other DOFs only (positions `act` of the full vectors)
+    let mut is_isolated = vec![false; n];
+    for &i in isolated {
+        is_isolated[i] = true;
+    }
+    let act: Vec<usize> = (0..n).filter(|&i| !is_isolated[i]).collect();
+    let na = act.len();
     let deflated_opts;
-    let o = if null.is_empty() || !at_zero {
+    let o = if (null.is_empty() && isolated.is_empty()) || !at_zero {
         o
     } else {
         let m = format!(
-            "target 0: {} (w = 0, double roots, K U = 0) deflated from the iteration and \
-             reported exactly",
-            rigid_description(&null, 0)
+            "target 0: {label} (w = 0, double roots, K U = 0) deflated from the iteration and \
+             reported exactly"
         );
         log(&m);
         messages.push(m);
         deflated_opts = ModeOptions {
-            nev: o.nev.saturating_sub(2 * null.len()).max(1),
+            nev: o
+                .nev
+                .saturating_sub(2 * (null.len() + isolated.len()))
+                .max(1),
             ..o.clone()
         };
         &deflated_opts
@@ -1813,9 +1861,13 @@ fn solve_proportional(
         max_restarts: o.max_restarts,
         hermitian: true,
         real_start: true,
-        // the deflated rigid-body modes are out of the space (the SC 1x2x1 block at rK = 0 in
-        // its whole space: their three zero Ritz values came back as roots w = +-2.3e8j)
-        rank: Some(n - null.len().min(n)),
+        // the iteration's vectors live on the active DOFs; the deflated rigid-body modes stay
+        // in that space as zeros of the operator (their Ritz values are no genuine ones,
+        // below). Counting them out of it would make the space "whole" too early, where a
+        // random replacement for a dependent vector (a cluster larger than the block) is not
+        // in the operator's range: FCC 2^3 at rK = rD = zeta = 0, target 1 lost 3 of a 32-fold
+        // cluster that way
+        rank: Some(na),
         ..Default::default()
     };
     let sqm: Vec<f64> = mat.mass.iter().map(|m| m.sqrt()).collect();
@@ -1829,32 +1881,47 @@ fn solve_proportional(
         let bb = x.ncols();
         let complex = (0..bb).any(|j| x.col(j).iter().any(|v| v.im != 0.0));
         let w = if complex { 2 * bb } else { bb };
-        let mut r = Mat::<f64>::from_fn(n, w, |i, j| {
-            if j < bb {
-                x[(i, j)].re * sqm[i]
-            } else {
-                x[(i, j - bb)].im * sqm[i]
+        // P Op P, P the projector off the deflated rigid-body modes (M^1/2 t, orthonormal;
+        // they vanish on the isolated DOFs): symmetric, 0 on them. Projecting the input too
+        // keeps a start vector's null components, which (K - sigma M)^-1 amplifies by
+        // 1 / |sigma|, from leaking rounding into the other modes (SC 1x2x1 at rK = 0,
+        // target 0: w = 2 came back 1.3e-11 off)
+        let deflate = |m: &mut Mat<c64>| {
+            if !null.is_empty() {
+                m.as_mut().par_col_iter_mut().for_each(|mut col| {
+                    for t in &null {
+                        let mut c = c64::new(0.0, 0.0);
+                        for (p, &i) in act.iter().enumerate() {
+                            c += col[p] * (t[i] * sqm[i]);
+                        }
+                        for (p, &i) in act.iter().enumerate() {
+                            col[p] -= c * (t[i] * sqm[i]);
+                        }
+                    }
+                });
             }
-        });
+        };
+        let mut xp = x.to_owned();
+        deflate(&mut xp);
+        // (K - sigma M) is block diagonal with the isolated DOFs: solved on the full vector
+        // with zeros there, read back on the active ones
+        let mut r = Mat::<f64>::zeros(n, w);
+        for j in 0..w {
+            for (p, &i) in act.iter().enumerate() {
+                r[(i, j)] = if j < bb {
+                    xp[(p, j)].re * sqm[i]
+                } else {
+                    xp[(p, j - bb)].im * sqm[i]
+                };
+            }
+        }
         lu.solve_in_place(r.as_mut());
-        let mut out = Mat::from_fn(n, bb, |i, j| {
+        let mut out = Mat::from_fn(na, bb, |p, j| {
+            let i = act[p];
             let im = if complex { r[(i, j + bb)] } else { 0.0 };
             c64::new(r[(i, j)] * sqm[i], im * sqm[i])
         });
-        // stay in the complement of the deflated rigid-body modes (M^1/2 t, orthonormal)
-        if !null.is_empty() {
-            out.as_mut().par_col_iter_mut().for_each(|mut col| {
-                for t in &null {
-                    let mut c = c64::new(0.0, 0.0);
-                    for i in 0..n {
-                        c += col[i] * (t[i] * sqm[i]);
-                    }
-                    for i in 0..n {
-                        col[i] -= c * (t[i] * sqm[i]);
-                    }
-                }
-            });
-        }
+        deflate(&mut out);
         op_time.set(op_time.get() + t_op.elapsed().as_secs_f64());
         Ok(out)
     };
@@ -1939,7 +2006,7 @@ fn solve_proportional(
     };
     let mut last = Instant::now();
     let mut wide = false;
-    let out = block_krylov_schur(n, op, required, at_risk, &kopts, |p: &KrylovProgress| {
+    let out = block_krylov_schur(na, op, required, at_risk, &kopts, |p: &KrylovProgress| {
         // each wanted mu carries two roots
         report_progress(p, 2, n, &mut last, &mut wide, &mut messages, log);
     })?;
@@ -1950,9 +2017,11 @@ fn solve_proportional(
     let t = Instant::now();
     let mut xs: Vec<Vec<C64>> = (0..out.values.len())
         .map(|j| {
-            (0..n)
-                .map(|i| C64::new(out.vectors[(i, j)].re / sqm[i], 0.0))
-                .collect()
+            let mut x = vec![C64::new(0.0, 0.0); n];
+            for (p, &i) in act.iter().enumerate() {
+                x[i] = C64::new(out.vectors[(p, j)].re / sqm[i], 0.0);
+            }
+            x
         })
         .collect();
     refine_null_vectors(
@@ -1985,12 +2054,14 @@ fn solve_proportional(
             owner.push(j);
         }
     }
-    let label = rigid_description(&null, 0);
     let modes = finish_modes(
         mat,
         o,
         &null,
-        Removed::default(),
+        Removed {
+            simple: &[],
+            isolated,
+        },
         &label,
         at_zero,
         &ws,
@@ -1999,7 +2070,7 @@ fn solve_proportional(
         &mut messages,
         log,
     );
-    if out.max_dim < n {
+    if out.max_dim < na {
         cluster_warning(
             &modes,
             out.block,
