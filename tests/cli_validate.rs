@@ -42,6 +42,8 @@ fn periodic_json_shape_and_exit_codes() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(v["max_rel_error"].as_f64().unwrap() < 1e-10);
     assert_eq!(v["missing"].as_array().unwrap().len(), 0);
+    assert_eq!(v["pass"], serde_json::json!(true));
+    assert_eq!(v["failures"].as_array().unwrap().len(), 0);
     let modes = v["modes"].as_array().unwrap();
     assert!(modes.len() >= 12);
     for m in modes {
@@ -57,6 +59,19 @@ fn periodic_json_shape_and_exit_codes() {
     let (code, _, err) = run(&strict);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("validation failed"));
+    // and says which check failed, on stderr and in the JSON
+    assert!(err.contains("from its Bloch root"), "{err}");
+    strict.extend(["--format", "json"]);
+    let (code, out, _) = run(&strict);
+    assert_eq!(code, 2);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["pass"], serde_json::json!(false));
+    let failures = v["failures"].as_array().unwrap();
+    assert_eq!(failures.len(), 1, "{failures:?}");
+    assert!(failures[0]
+        .as_str()
+        .unwrap()
+        .contains("from its Bloch root"));
 }
 
 #[test]

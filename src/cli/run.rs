@@ -807,6 +807,7 @@ pub fn run(a: Args) -> Result<()> {
                 "missing": missing,
                 "tol": v.tol,
                 "pass": val.passes(v.tol),
+                "failures": val.failures(v.tol),
                 "worst_backward_error_rotated": be_rot,
                 "seconds": secs,
             });

@@ -109,6 +109,10 @@ pub fn run(a: Args) -> Result<()> {
                         m["branch"] = serde_json::json!(c.branch.map(|b| b.name()));
                     }
                 }
+                // the verdict at --max-rel-error, and what failed (empty when it passes)
+                let failures = v.failures(a.max_rel_error);
+                doc["pass"] = serde_json::json!(failures.is_empty());
+                doc["failures"] = serde_json::json!(failures);
                 serde_json::to_string_pretty(&doc)? + "\n"
             }
             Format::Csv => {
