@@ -667,6 +667,24 @@ fn free_rotations_leave_the_iteration_and_zero_clusters_come_back_whole() {
     }
 }
 
+/// A window's selection widens its edges by a relative 1e-8; the wanted disk of the iteration
+/// must reach as far, or a cluster on the edge is cut. SC 4x2x2 at zeta 1e-6, rK 0, rD 1,
+/// window 2:2.05: a triple root at Re w = 2 - 3.6e-11 lay inside the selection but outside the
+/// wanted disk; one member converged anyway and was returned, two were missing.
+#[test]
+fn a_cluster_on_a_window_edge_comes_back_whole() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::sc(),
+        cells: [4, 2, 2],
+        law: (1e-6, 0.0, 1.0, 0.4),
+        target: 2.0,
+        nev: 20,
+        window: Some((2.0, 2.05)),
+        general: false,
+    });
+    assert_eq!((modes, required), (20, 20));
+}
+
 /// A start vector's components along the deflated rigid-body modes are amplified by
 /// 1 / |sigma| in (K - sigma M)^-1; unprojected, their rounding leaks into the other modes.
 /// SC 1x2x1 at zeta 0, rK 0, target 0: two spheres whose only contacts join them along y, so

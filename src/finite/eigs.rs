@@ -303,8 +303,17 @@ pub fn in_window(w: C64, a: f64, b: f64, rel: f64) -> bool {
     }
     // relative to the root, but no wider than the window's own scale: a root far up the
     // imaginary axis must not reach a window away from Re w = 0
-    let slack = rel * w.norm().min(a.abs().max(b.abs()).max(b - a));
+    let slack = (rel * w.norm()).min(window_slack(a, b, rel));
     w.re >= a - slack && w.re <= b + slack
+}
+
+/// The widest slack [`in_window`] gives an edge: the wanted disk of a window reaches that
+/// far too, so that every root the selection counts in has converged. Without it a cluster on
+/// the edge was cut: SC 4x2x2 at zeta 1e-6, rK 0, rD 1, window 2:2.05 has a triple root at
+/// Re w = 2 - 3.6e-11 (inside by the slack), outside the wanted disk by 1.4e-9 relative; one
+/// member converged anyway and was returned, two were missing.
+fn window_slack(a: f64, b: f64, rel: f64) -> f64 {
+    rel * a.abs().max(b.abs()).max(b - a)
 }
 
 /// Both roots are w = 0 to [`ZERO_ROOT_TOL`]: one cluster, although two of them scattered
@@ -826,7 +835,7 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
                 .filter(|w| in_window(**w, a, b, o.cluster_tol))
                 .map(|w| w.im.abs())
                 .fold(0.0, f64::max);
-            let reach = h.hypot(im_max) * (1.0 + 1e-9);
+            let reach = (h + window_slack(a, b, o.cluster_tol)).hypot(im_max) * (1.0 + 1e-9);
             let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
             match last {
                 None => Wanted::strict(1),
@@ -1958,7 +1967,7 @@ fn solve_proportional(
                     .filter(|w| in_window(**w, a, bw, o.cluster_tol))
                     .map(|w| w.im.abs())
                     .fold(0.0, f64::max);
-                (0.5 * (bw - a)).hypot(im_max)
+                (0.5 * (bw - a) + window_slack(a, bw, o.cluster_tol)).hypot(im_max)
             }
             None => {
                 let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();
