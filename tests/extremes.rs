@@ -1138,8 +1138,9 @@ fn a_stalled_general_root_falls_back_to_full_accuracy() {
 /// crowd towards w = j / c (the pole of mu(w) = w^2 / (1 + j c w)), so a wanted disk around the
 /// target that holds the pole holds roots from the top of the spectrum, which the proportional
 /// path's bound (the maximum of |mu(w) - sigma| on the rim) missed: FCC 2x1x1 at zeta 0.3,
-/// rK = rD = 1, target 0.2, nev 16 returned 1 of the 9 roots at 1.80j-1.87j. The general path
-/// runs instead there, with a note; the set matches the dense spectrum's nearest roots.
+/// rK = rD = 1, target 0.2, nev 16 returned 1 of the 9 roots at 1.80j-1.87j. With a note, a
+/// small block now computes every mu (each mapped to its roots exactly) and a larger one runs
+/// the general path; both sets match the dense spectrum's nearest roots.
 #[test]
 fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
     let law = ContactLaw::nondimensional(0.3, 1.0, 1.0).unwrap();
@@ -1147,26 +1148,34 @@ fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
     let block = Block::uniform(&model.lattice, [2, 1, 1], Boundary::Periodic).unwrap();
     let mat = Matrices::assemble(&block, &model);
     let sol = solve_modes(&mat, &options(0.2, 16, &law, false), |_| {}).unwrap();
-    assert_eq!(sol.path, ModePath::ShiftInvertQep);
+    // a block this small: every mu of (K, M), each mapped to its two roots exactly
+    assert_eq!(sol.path, ModePath::ProportionalLanczos);
     assert!(
         sol.messages.iter().any(|m| m.contains("j / c")),
         "{:?}",
         sol.messages
     );
+    // (the general path, which larger blocks take there, is what this test checked before)
+    let general = solve_modes(&mat, &options(0.2, 16, &law, true), |_| {}).unwrap();
+    assert_eq!(general.path, ModePath::ShiftInvertQep);
     let w0 = C64::new(0.2, 0.0);
     let mut dense: Vec<C64> = dense_roots(&mat).unwrap().iter().map(|r| r.0).collect();
     dense.sort_by(|a, b| (a - w0).norm().total_cmp(&(b - w0).norm()));
-    let n = sol.modes.len();
-    assert_eq!(n, 19, "the 16 nearest and the rest of the cluster they cut");
-    // every returned root is one of the n nearest dense roots, and the next is further away
-    for m in &sol.modes {
-        let near = dense[..n]
-            .iter()
-            .map(|w| (w - m.omega).norm())
-            .fold(f64::INFINITY, f64::min);
-        assert!(near <= 1e-6, "{} off by {near:e}", m.omega);
+    for (sol, bound) in [(&sol, 1e-9), (&general, 1e-6)] {
+        let n = sol.modes.len();
+        assert_eq!(n, 19, "the 16 nearest and the rest of the cluster they cut");
+        // every returned root is one of the n nearest dense roots, the next is further away
+        for m in &sol.modes {
+            let near = dense[..n]
+                .iter()
+                .map(|w| (w - m.omega).norm())
+                .fold(f64::INFINITY, f64::min);
+            // (the dense defective zeros scatter by sqrt(eps); the sparse paths' are exact)
+            let bound = if m.omega.norm() == 0.0 { 1e-7 } else { bound };
+            assert!(near <= bound, "{:?}: {} off by {near:e}", sol.path, m.omega);
+        }
+        assert!((dense[n] - w0).norm() > (dense[n - 1] - w0).norm() * (1.0 + 1e-6));
     }
-    assert!((dense[n] - w0).norm() > (dense[n - 1] - w0).norm() * (1.0 + 1e-6));
 }
 
 /// The guard Ritz value behind the wanted set only has to prove its gap. FCC 3x2x2

@@ -236,8 +236,14 @@ fn assert_near_bloch(name: &str, v: &Validation) {
     for mc in &v.modes {
         let err = (mc.omega[0] - mc.bloch_omega[0]).hypot(mc.omega[1] - mc.bloch_omega[1]);
         let size = mc.bloch_omega[0].hypot(mc.bloch_omega[1]);
+        // a critically damped pair is resolved only to sqrt(eps), by either solver
+        let rel = if mc.coalescing {
+            grainwave::analysis::validate::COALESCING_TOL
+        } else {
+            1e-10
+        };
         assert!(
-            err <= 1e-10 * size + 1e-14,
+            err <= rel * size + 1e-14,
             "{name}: |w - w_Bloch| = {err:e} at |w_Bloch| = {size:e} (relative {:e})",
             mc.rel_error
         );
@@ -683,6 +689,27 @@ fn a_cluster_on_a_window_edge_comes_back_whole() {
         general: false,
     });
     assert_eq!((modes, required), (20, 20));
+}
+
+/// Critical damping: FCC 2x2x3 at zeta 1, rK = rD = 0 (D = 2 K) has modes with mu = 1, whose
+/// roots lambda^2 + 2 lambda + 1 = 0 coalesce at w = j. The proportional path split them by
+/// the rounding of mu into complex pairs with Re w = +-1.5e-8, and a window from 0 cut the
+/// negative halves (4 of 8 missing); it now returns the double root, and validate holds
+/// coalescing pairs to the sqrt(eps) limit (both solvers resolve them only that far). The
+/// window also holds the slow overdamped roots crowding w = j / c, solved on this small block
+/// by computing every mu.
+#[test]
+fn critically_damped_pairs_on_a_window_edge_validate() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [2, 2, 3],
+        law: (1.0, 0.0, 0.0, 0.4),
+        target: 1.0,
+        nev: 20,
+        window: Some((0.0, 0.2)),
+        general: false,
+    });
+    assert_eq!((modes, required), (576, 576));
 }
 
 /// A start vector's components along the deflated rigid-body modes are amplified by

@@ -390,11 +390,10 @@ pub fn project_modes(
         // rK = 0): each part spans a translation-invariant space of its own, so each is
         // rotated apart and the double roots count twice at their k (SC 1x3x1 at rK = 0:
         // rotating them together put 8 and 5 zeros at +-k where the unit cell has 5 and 5)
-        let (firsts, singles) = if zero {
-            split_repeated(&members, vectors)
-        } else {
-            (Vec::new(), members.clone())
-        };
+        // Critically damped roots are defective double roots too (one vector for two roots:
+        // the proportional path maps lambda^2 + 2 lambda + 1 = 0 to both, FCC 2x2x3 at
+        // zeta 1, rK = rD = 0 has them at w = j), so every cluster is split the same way
+        let (firsts, singles) = split_repeated(&members, vectors);
         if !firsts.is_empty() {
             let (doubles, ok) = rotate_cluster(ctx, omegas, vectors, &firsts, &ks)?;
             let (simple, ok2) = rotate_cluster(ctx, omegas, vectors, &singles, &ks)?;

@@ -39,7 +39,17 @@ pub struct ModeCheck {
     pub rel_error: f64,
     /// Backward error of the (rotated) mode on the global sparse M, D, K.
     pub backward_error: f64,
+    /// Its Bloch root coalesces with its mode's other root (critical damping): both solvers
+    /// resolve such a pair only to about sqrt(eps), so it passes within [`COALESCING_TOL`].
+    pub coalescing: bool,
 }
+
+/// Relative accuracy that a coalescing pair of roots (critical damping: a defective double
+/// root split by rounding) is held to: the sqrt(eps) limit, as in the Bloch solver's tests.
+pub const COALESCING_TOL: f64 = 1e-7;
+
+/// The two roots of a Bloch mode closer than this (relative) coalesce.
+const COALESCING_GAP: f64 = 1e-6;
 
 /// A Bloch root that the finite solver should have found.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -69,10 +79,22 @@ impl Validation {
     /// What fails at `tol`, one line each (empty when it passes).
     pub fn failures(&self, tol: f64) -> Vec<String> {
         let mut out = Vec::new();
-        if self.max_rel_error > tol {
+        let allowed = |m: &ModeCheck| {
+            if m.coalescing {
+                tol.max(COALESCING_TOL)
+            } else {
+                tol
+            }
+        };
+        if let Some(m) = self
+            .modes
+            .iter()
+            .filter(|m| m.rel_error > allowed(m))
+            .max_by(|a, b| a.rel_error.total_cmp(&b.rel_error))
+        {
             out.push(format!(
                 "a mode is {:.2e} (relative) from its Bloch root",
-                self.max_rel_error
+                m.rel_error
             ));
         }
         if !self.missing.is_empty() {
@@ -97,11 +119,17 @@ fn flat(v: &[[C64; 6]]) -> Vec<C64> {
     v.iter().flat_map(|u| u.iter().copied()).collect()
 }
 
-/// Bloch roots with their branch labels at one k.
-fn bloch_roots(p: &BlochPoint) -> Vec<(C64, Branch)> {
+/// Bloch roots with their branch labels at one k, and whether each coalesces with its mode's
+/// other root.
+fn bloch_roots(p: &BlochPoint) -> Vec<(C64, Branch, bool)> {
     p.modes
         .iter()
-        .flat_map(|m| [(m.root.omega, m.branch), (m.partner.omega, m.branch)])
+        .flat_map(|m| {
+            let (a, b) = (m.root.omega, m.partner.omega);
+            let size = a.norm().max(b.norm());
+            let close = size > 1e-12 && (a - b).norm() <= COALESCING_GAP * size;
+            [(a, m.branch, close), (b, m.branch, close)]
+        })
         .collect()
 }
 
@@ -309,10 +337,10 @@ pub fn validate_periodic(
         .par_iter()
         .map(|&k| solver.solve(k, None))
         .collect::<Result<_>>()?;
-    let roots: Vec<Vec<(C64, Branch)>> = points.iter().map(bloch_roots).collect();
+    let roots: Vec<Vec<(C64, Branch, bool)>> = points.iter().map(bloch_roots).collect();
     let mut modes = Vec::new();
     for (pm, &own) in projected.iter().zip(&solver_values) {
-        let (bw, br) = roots[pm.k_index]
+        let (bw, br, close) = roots[pm.k_index]
             .iter()
             .copied()
             .min_by(|a, b| (a.0 - pm.omega).norm().total_cmp(&(b.0 - pm.omega).norm()))
@@ -331,6 +359,7 @@ pub fn validate_periodic(
                 err / bw.norm()
             },
             backward_error: mat.backward_error(pm.omega, &flat(&pm.vector)),
+            coalescing: close,
         });
     }
     // completeness: every Bloch root inside the searched set, matched by (k, w) with multiplicity
@@ -359,13 +388,18 @@ pub fn validate_periodic(
         .fold(0.0, f64::max);
     let rel_tol = 1e-8f64.max(100.0 * accuracy);
     for (ki, rs) in roots.iter().enumerate() {
-        for &(w, b) in rs {
+        for &(w, b, close) in rs {
             if !inside(w) {
                 continue;
             }
             required += 1;
             // exact zeros (free modes) within 1e-12, as in the Bloch solver
-            let tol = rel_tol * w.norm() + 1e-12;
+            let rel = if close {
+                rel_tol.max(COALESCING_TOL)
+            } else {
+                rel_tol
+            };
+            let tol = rel * w.norm() + 1e-12;
             let hit = projected
                 .iter()
                 .enumerate()

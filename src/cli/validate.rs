@@ -143,6 +143,19 @@ pub fn run(a: Args) -> Result<()> {
             v.required,
             v.missing.len()
         );
+        let coalescing = v
+            .modes
+            .iter()
+            .filter(|m| m.coalescing && m.rel_error > a.max_rel_error)
+            .count();
+        if coalescing > 0 {
+            eprintln!(
+                "note: {coalescing} modes belong to critically damped pairs (coalescing roots), \
+                 which both solvers resolve only to sqrt(eps): they are held to {:.0e}",
+                a.max_rel_error
+                    .max(grainwave::analysis::validate::COALESCING_TOL)
+            );
+        }
         let failures = v.failures(a.max_rel_error);
         if !failures.is_empty() {
             eprintln!(

@@ -687,6 +687,29 @@ fn solve_sparse(
 ) -> Result<ModeSolution> {
     match o.proportional {
         Some(c) if !o.general => match solve_proportional(mat, o, c, log) {
+            Err(Error::Numerical(m))
+                if m == POLE && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY) =>
+            {
+                // a small block: every mu of the real symmetric problem, each mapped to its
+                // two roots exactly, where the general path's whole space resolves the slow
+                // roots crowding the limit only to ~1e-8 (FCC 2x2x3 at zeta 1, rK = rD = 0,
+                // window 0:0.2: 8 of 576 roots missing, 3e-8 off)
+                let m = format!(
+                    "the wanted roots reach w = {:.4}j, the limit of the slow roots of heavily \
+                     overdamped modes (w = j / c for D = c K), where no shift bounds the wanted \
+                     set: the block is small, so every mu of (K, M) was computed (subspace {})",
+                    1.0 / c,
+                    mat.n
+                );
+                log(&m);
+                let whole = ModeOptions {
+                    max_dim: Some(mat.n),
+                    ..o.clone()
+                };
+                let mut sol = solve_proportional(mat, &whole, c, log)?;
+                sol.messages.insert(0, m);
+                Ok(sol)
+            }
             Err(Error::Numerical(m)) if m == POLE => {
                 let mut sol = solve_qep(mat, o, log)?;
                 let m = format!(
@@ -1730,6 +1753,13 @@ fn cluster_warning(
 
 /// The two roots w of lambda^2 + c mu lambda + mu = 0 (lambda = j w).
 fn proportional_roots(mu: f64, c: f64) -> [C64; 2] {
+    // critical damping (c^2 mu = 4): a double root lambda = -c mu / 2, which the rounding of
+    // mu would split by sqrt(eps) into a real pair or a complex one at random; the complex
+    // pair's Re w = -1.5e-8 fell outside a window from 0 (FCC 2x2x3 at zeta 1, rK = rD = 0,
+    // window 0:0.2: 4 of 8 roots at w = j missing)
+    if mu > 0.0 && c > 0.0 && (c * c * mu - 4.0).abs() <= 256.0 * f64::EPSILON {
+        return [omega_from_lambda(C64::new(-0.5 * c * mu, 0.0)); 2];
+    }
     let b = C64::new(c * mu, 0.0);
     let disc = (b * b - 4.0 * mu).sqrt();
     // stable: avoid cancellation
@@ -1838,6 +1868,9 @@ fn solve_proportional(
     }
     let act: Vec<usize> = (0..n).filter(|&i| !is_isolated[i]).collect();
     let na = act.len();
+    // a subspace as large as the iteration's space finds every mu, whose roots then need no
+    // bound on where the wanted ones can be (the overdamped limit w = j / c included)
+    let whole_space = o.max_dim.is_some_and(|d| d >= na);
     let deflated_opts;
     let o = if (null.is_empty() && isolated.is_empty()) || !at_zero {
         o
@@ -1950,6 +1983,14 @@ fn solve_proportional(
     let theta_min = 0.5 / (mat.root_bound().powi(2) + sigma.abs());
     let genuine = |th: c64| th.norm() >= theta_min;
     let required = |th: &[c64]| {
+        // the whole space: every value, once the subspace spans it
+        if whole_space {
+            return Wanted::strict(if th.len() >= na {
+                th.len()
+            } else {
+                th.len() + 1
+            });
+        }
         // roots of the leading mus; the set needed is every mu whose roots can be nearer
         // than the wanted ones: |mu - sigma| <= max over the circle |w - w0| = d* of
         // |mu(w) - sigma| (maximum modulus)
@@ -1986,7 +2027,10 @@ fn solve_proportional(
         // mu(w) = w^2 / (1 + j c w) has a pole at w = j / c, the limit of the slow overdamped
         // roots of ever larger mu: inside the disk the maximum modulus on its rim bounds
         // nothing, and the roots near the pole come from the top of the spectrum
-        if c > 0.0 && (C64::new(0.0, 1.0 / c) - centre_c).norm() <= dstar * 1.02 + 1e-12 {
+        if c > 0.0
+            && !whole_space
+            && (C64::new(0.0, 1.0 / c) - centre_c).norm() <= dstar * 1.02 + 1e-12
+        {
             pole.set(true);
         }
         let mut reach = 0.0f64;
