@@ -691,9 +691,9 @@ fn solve_sparse(
                 if m == POLE && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY) =>
             {
                 // a small block: every mu of the real symmetric problem, each mapped to its
-                // two roots exactly, where the general path's whole space resolves the slow
-                // roots crowding the limit only to ~1e-8 (FCC 2x2x3 at zeta 1, rK = rD = 0,
-                // window 0:0.2: 8 of 576 roots missing, 3e-8 off)
+                // two roots exactly (FCC 2x1x1 at zeta 0.3, rK = rD = 1, target 0.2: the slow
+                // roots purely imaginary and backward errors at most 1.4e-16, where the
+                // general path gives Re w of 1e-15 and 4.5e-16)
                 let m = format!(
                     "the wanted roots reach w = {:.4}j, the limit of the slow roots of heavily \
                      overdamped modes (w = j / c for D = c K), where no shift bounds the wanted \
