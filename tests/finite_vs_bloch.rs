@@ -712,6 +712,23 @@ fn critically_damped_pairs_on_a_window_edge_validate() {
     assert_eq!((modes, required), (576, 576));
 }
 
+/// A stagnating Lanczos iteration doubles its block, as the general path's does: FCC 4^3,
+/// undamped, rK 0.01, Q 2/3, window 2:2.05 (a random scan, session 8) had 122 of its 123
+/// wanted values from restart 17 on and ended in an error after 300 restarts.
+#[test]
+fn a_stagnating_lanczos_iteration_grows_its_block() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::fcc(),
+        cells: [4, 4, 4],
+        law: (0.0, 0.01, 0.0, 2.0 / 3.0),
+        target: 2.0,
+        nev: 20,
+        window: Some((2.0, 2.05)),
+        general: false,
+    });
+    assert_eq!((modes, required), (122, 122));
+}
+
 /// A start vector's components along the deflated rigid-body modes are amplified by
 /// 1 / |sigma| in (K - sigma M)^-1; unprojected, their rounding leaks into the other modes.
 /// SC 1x2x1 at zeta 0, rK 0, target 0: two spheres whose only contacts join them along y, so

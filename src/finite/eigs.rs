@@ -818,27 +818,56 @@ fn guard_tol(d_w: f64, d_g: f64) -> f64 {
 
 /// The iteration's progress line (every 0.5 s, at the first and the last restart) and, once,
 /// the note on a wide wanted set (`roots_per_value` roots per Ritz value).
+/// What progress reports remember between Krylov steps.
+struct ProgressState {
+    /// When the last line was logged.
+    last: Instant,
+    /// The wide-set note was given.
+    wide: bool,
+    /// The block size last reported.
+    block: usize,
+}
+
+impl ProgressState {
+    fn new(block: usize) -> Self {
+        Self {
+            last: Instant::now(),
+            wide: false,
+            block,
+        }
+    }
+}
+
 fn report_progress(
     p: &KrylovProgress,
     roots_per_value: usize,
     n: usize,
-    last: &mut Instant,
-    wide: &mut bool,
+    state: &mut ProgressState,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
 ) {
-    if !*wide && roots_per_value * p.wanted > wide_set(n) {
-        let m = wide_note(n, roots_per_value * p.wanted);
+    if p.block > state.block {
+        state.block = p.block;
+        let m = format!(
+            "no new mode converged in {STALL_RESTARTS} restarts (a group of close clusters \
+             larger than the block): block grown to {}",
+            p.block
+        );
         log(&m);
-        *wide = true;
         messages.push(m);
     }
-    if last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
+    if !state.wide && roots_per_value * p.wanted > wide_set(n) {
+        let m = wide_note(n, roots_per_value * p.wanted);
+        log(&m);
+        state.wide = true;
+        messages.push(m);
+    }
+    if state.last.elapsed().as_secs_f64() > 0.5 || p.converged >= p.wanted || p.restart == 0 {
         log(&format!(
             "restart {}: {}/{} converged, {} applications, subspace {}",
             p.restart, p.converged, p.wanted, p.applications, p.subspace
         ));
-        *last = Instant::now();
+        state.last = Instant::now();
     }
 }
 
@@ -1425,21 +1454,9 @@ fn iterate_qep(
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
         largest_cluster(&ws, o) >= b
     };
-    let mut last = Instant::now();
-    let mut wide = false;
-    let mut grown = b;
+    let mut progress = ProgressState::new(b);
     let out = block_krylov_schur(dim, op, required, at_risk, &kopts, |p: &KrylovProgress| {
-        if p.block > grown {
-            grown = p.block;
-            let m = format!(
-                "no new mode converged in {STALL_RESTARTS} restarts (a group of close \
-                     clusters larger than the block): block grown to {}",
-                p.block
-            );
-            log(&m);
-            messages.push(m);
-        }
-        report_progress(p, 1, n, &mut last, &mut wide, messages, log);
+        report_progress(p, 1, n, &mut progress, messages, log);
     })?;
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -1894,10 +1911,12 @@ fn solve_proportional(
     let want0 = o.nev.max(1);
     let kopts = KrylovOptions {
         block: b,
-        // the block stays fixed: growing it in the nearly exhausted space of FCC 2^3 at
-        // rK = rD = 0 (96 free rotations, a 32-fold cluster) cost the modes a factor of 10 in
-        // backward error (1e-12 to 1.2e-11), and no stagnating Hermitian case is known
-        max_block: b,
+        // a stagnating iteration doubles its block, as on the general path: FCC 4^3 at
+        // zeta 0, rK 0.01, window 2:2.05 had 122 of 123 wanted values from restart 17 to 300
+        // (an error after 8 s), and block 48 settles it in 1.7 s. (The block was fixed
+        // because growing it in the nearly exhausted space of FCC 2^3 at rK = rD = 0 cost a
+        // factor of 10 in backward error; that space no longer holds the free rotations.)
+        max_block: max_block(o, b),
         max_dim: default_max_dim(o, b, want0),
         tol: o.tol,
         max_restarts: o.max_restarts,
@@ -2057,11 +2076,10 @@ fn solve_proportional(
         let mus: Vec<C64> = th.iter().map(|&t| C64::new(mu_from(t), 0.0)).collect();
         largest_cluster(&mus, o) >= b
     };
-    let mut last = Instant::now();
-    let mut wide = false;
+    let mut progress = ProgressState::new(b);
     let out = block_krylov_schur(na, op, required, at_risk, &kopts, |p: &KrylovProgress| {
         // each wanted mu carries two roots
-        report_progress(p, 2, n, &mut last, &mut wide, &mut messages, log);
+        report_progress(p, 2, n, &mut progress, &mut messages, log);
     })?;
     if pole.get() {
         return Err(Error::Numerical(POLE.into()));
