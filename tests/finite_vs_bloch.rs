@@ -729,6 +729,26 @@ fn a_stagnating_lanczos_iteration_grows_its_block() {
     assert_eq!((modes, required), (122, 122));
 }
 
+/// A block with nothing to iterate on: a single SC sphere at rK = 0 has K = D = 0 on every
+/// DOF (its contacts are with its own images), so all 12 roots are exact zeros. Once the
+/// free DOFs left the iterations, both paths ended in "invalid value for `dim`: 0" (a first
+/// version of this session's change).
+#[test]
+fn a_block_of_free_dofs_only_is_all_exact_zeros() {
+    for general in [false, true] {
+        let (modes, required) = validate_case(&Case {
+            lattice: Lattice::sc(),
+            cells: [1, 1, 1],
+            law: (0.0, 0.0, 0.5, 0.4),
+            target: 3.0,
+            nev: 4,
+            window: None,
+            general,
+        });
+        assert_eq!((modes, required), (12, 12), "general {general}");
+    }
+}
+
 /// A start vector's components along the deflated rigid-body modes are amplified by
 /// 1 / |sigma| in (K - sigma M)^-1; unprojected, their rounding leaks into the other modes.
 /// SC 1x2x1 at zeta 0, rK 0, target 0: two spheres whose only contacts join them along y, so

@@ -21,7 +21,7 @@ use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
 use crate::finite::frontal::{FrontalLu, Ordering};
 use crate::qep::shift_invert::{
-    block_krylov_schur, KrylovOptions, KrylovProgress, Wanted, STALL_RESTARTS,
+    block_krylov_schur, KrylovOptions, KrylovOutcome, KrylovProgress, Wanted, STALL_RESTARTS,
 };
 use crate::qep::{lambda_from_omega, omega_from_lambda};
 use faer::linalg::solvers::Solve;
@@ -1455,9 +1455,14 @@ fn iterate_qep(
         largest_cluster(&ws, o) >= b
     };
     let mut progress = ProgressState::new(b);
-    let out = block_krylov_schur(dim, op, required, at_risk, &kopts, |p: &KrylovProgress| {
-        report_progress(p, 1, n, &mut progress, messages, log);
-    })?;
+    // every DOF removed (a single SC sphere at rK = 0: K = D = 0 on it): only exact zeros
+    let out = if dim == 0 {
+        KrylovOutcome::empty(b)
+    } else {
+        block_krylov_schur(dim, op, required, at_risk, &kopts, |p: &KrylovProgress| {
+            report_progress(p, 1, n, &mut progress, messages, log);
+        })?
+    };
     let iteration = t.elapsed().as_secs_f64();
     let t = Instant::now();
     // modes: drop the guard by re-selecting
@@ -2077,10 +2082,16 @@ fn solve_proportional(
         largest_cluster(&mus, o) >= b
     };
     let mut progress = ProgressState::new(b);
-    let out = block_krylov_schur(na, op, required, at_risk, &kopts, |p: &KrylovProgress| {
-        // each wanted mu carries two roots
-        report_progress(p, 2, n, &mut progress, &mut messages, log);
-    })?;
+    // every DOF free (a single SC sphere at rK = 0: K = 0): every root is an exact zero, and
+    // there is nothing to iterate on
+    let out = if na == 0 {
+        KrylovOutcome::empty(b)
+    } else {
+        block_krylov_schur(na, op, required, at_risk, &kopts, |p: &KrylovProgress| {
+            // each wanted mu carries two roots
+            report_progress(p, 2, n, &mut progress, &mut messages, log);
+        })?
+    };
     if pole.get() {
         return Err(Error::Numerical(POLE.into()));
     }

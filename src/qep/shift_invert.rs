@@ -249,6 +249,25 @@ pub struct KrylovOutcome {
     pub verified: bool,
 }
 
+impl KrylovOutcome {
+    /// The outcome of an empty problem (nothing to iterate on).
+    pub fn empty(block: usize) -> Self {
+        Self {
+            values: Vec::new(),
+            vectors: Mat::zeros(0, 0),
+            residuals: Vec::new(),
+            applications: 0,
+            block_applications: 0,
+            restarts: 0,
+            block,
+            max_dim: 0,
+            orthogonalization: 0.0,
+            rayleigh_ritz: 0.0,
+            verified: false,
+        }
+    }
+}
+
 struct Rng(u64);
 impl Rng {
     fn next(&mut self) -> f64 {
