@@ -1231,6 +1231,14 @@ fn report_text(scene: &Scene, s: &Value, out_dir: &Path) -> String {
                 "FAIL"
             }
         ));
+        for f in v["failures"].as_array().into_iter().flatten() {
+            if let Some(f) = f.as_str() {
+                r.push_str(&format!(
+                    "  failed: {f}
+"
+                ));
+            }
+        }
     }
     if !s["reduced"].is_null() {
         r.push_str(&format!(
