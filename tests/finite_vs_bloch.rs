@@ -749,6 +749,24 @@ fn a_block_of_free_dofs_only_is_all_exact_zeros() {
     }
 }
 
+/// The zero solve of K + D that finds the mechanisms must reach past the zero cluster: BCC
+/// 2x3x2 at zeta 3, rK 2, rD 1, Q 0.1, target 5, nev 1 (a random scan, session 8) has three
+/// H-point counter-rotations; asked for 2 modes, the solve stopped with two of them, and the
+/// third came back from the QEP as a root w = 1.6e-7 - 1.1e-7j. All 12 zeros are exact now.
+#[test]
+fn every_mechanism_of_a_zero_cluster_is_deflated() {
+    let (modes, required) = validate_case(&Case {
+        lattice: Lattice::bcc(),
+        cells: [2, 3, 2],
+        law: (3.0, 2.0, 1.0, 0.1),
+        target: 5.0,
+        nev: 1,
+        window: None,
+        general: false,
+    });
+    assert_eq!((modes, required), (12, 12));
+}
+
 /// A start vector's components along the deflated rigid-body modes are amplified by
 /// 1 / |sigma| in (K - sigma M)^-1; unprojected, their rounding leaks into the other modes.
 /// SC 1x2x1 at zeta 0, rK 0, target 0: two spheres whose only contacts join them along y, so

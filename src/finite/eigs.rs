@@ -1244,18 +1244,29 @@ fn mechanisms(
         },
         ..mat.clone()
     };
-    let so = ModeOptions {
-        target: 0.0,
-        window: None,
-        nev: 2,
-        proportional: Some(0.0),
-        general: false,
-        dense: false,
-        ..o.clone()
+    // the wanted set must reach past the zero cluster, or the iteration may stop with part of
+    // it (BCC 2x3x2 at zeta 3, rK 2, rD 1, Q 0.1: three H-point counter-rotations, two found
+    // with nev 2, and the third came back as a root w = 1.8e-7 - 1.1e-7j): more until a
+    // nonzero mode is among those returned
+    let mut nev = 2 * mat.rigid_modes().len() + 8;
+    let sol = loop {
+        let so = ModeOptions {
+            target: 0.0,
+            window: None,
+            nev: nev.min(2 * mat.n),
+            proportional: Some(0.0),
+            general: false,
+            dense: false,
+            ..o.clone()
+        };
+        let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
+            log(&format!("(zero modes of K + D) {m}"))
+        })?;
+        if nev >= 2 * mat.n || sol.modes.iter().any(|m| m.omega.norm() > ZERO_ROOT_TOL) {
+            break sol;
+        }
+        nev *= 2;
     };
-    let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
-        log(&format!("(zero modes of K + D) {m}"))
-    })?;
     let mut out: Vec<Vec<f64>> = Vec::new();
     for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
         let v: Vec<f64> = m
