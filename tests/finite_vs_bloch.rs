@@ -218,6 +218,7 @@ fn solver_says_what_its_options_mean() {
 }
 
 /// One validation case: lattice, cells, (zeta, rK, rD, Q), target, nev or window, general.
+#[derive(Clone)]
 struct Case {
     lattice: Lattice,
     cells: [usize; 3],
@@ -226,6 +227,36 @@ struct Case {
     nev: usize,
     window: Option<(f64, f64)>,
     general: bool,
+}
+
+impl Case {
+    /// A periodic block, law (zeta, rK, rD, Q), nev 20 near `target` on the automatic path.
+    fn new(lattice: Lattice, cells: [usize; 3], law: (f64, f64, f64, f64), target: f64) -> Self {
+        Self {
+            lattice,
+            cells,
+            law,
+            target,
+            nev: 20,
+            window: None,
+            general: false,
+        }
+    }
+
+    fn nev(self, nev: usize) -> Self {
+        Self { nev, ..self }
+    }
+
+    fn window(self, a: f64, b: f64) -> Self {
+        Self {
+            window: Some((a, b)),
+            ..self
+        }
+    }
+
+    fn general(self, general: bool) -> Self {
+        Self { general, ..self }
+    }
 }
 
 /// Every mode within 1e-10 relative of its Bloch root, with a floor of 1e-14 absolute (about
@@ -250,16 +281,30 @@ fn assert_near_bloch(name: &str, v: &Validation) {
     }
 }
 
-fn validate_case(c: &Case) -> (usize, usize) {
-    let (zeta, rk, rd, q) = c.law;
+/// The case validates, with `count` modes returned and as many Bloch roots required.
+fn assert_complete(c: &Case, count: usize) {
+    assert_eq!(validate_case(c), (count, count));
+}
+
+/// The model, periodic block and matrices of `lattice` with law (zeta, rK, rD, Q).
+fn periodic_block(
+    lattice: &Lattice,
+    cells: [usize; 3],
+    (zeta, rk, rd, q): (f64, f64, f64, f64),
+) -> (Model, Block, Matrices) {
     let m = Model::new(
-        c.lattice.clone(),
+        lattice.clone(),
         ContactLaw::nondimensional(zeta, rk, rd).unwrap(),
         q,
     )
     .unwrap();
-    let block = Block::uniform(&m.lattice, c.cells, Boundary::Periodic).unwrap();
+    let block = Block::uniform(&m.lattice, cells, Boundary::Periodic).unwrap();
     let mat = Matrices::assemble(&block, &m);
+    (m, block, mat)
+}
+
+fn validate_case(c: &Case) -> (usize, usize) {
+    let (m, block, mat) = periodic_block(&c.lattice, c.cells, c.law);
     let opts = ModeOptions {
         target: c.target,
         nev: c.nev,
@@ -305,55 +350,17 @@ fn windows_and_mixed_zero_clusters_validate_completely() {
     let cases = [
         // target 5, window 0:0.05: 6 of the 12 roots came back (the BCC H-point mechanisms
         // were missed)
-        Case {
-            lattice: Lattice::bcc(),
-            cells: [4, 1, 2],
-            law: (0.3, 1.0, 0.1, 2.0 / 3.0),
-            target: 5.0,
-            nev: 20,
-            window: Some((0.0, 0.05)),
-            general: false,
-        },
+        Case::new(Lattice::bcc(), [4, 1, 2], (0.3, 1.0, 0.1, 2.0 / 3.0), 5.0).window(0.0, 0.05),
         // 19 of 32: half of each overdamped cluster and the simple zeros fell off the edge
-        Case {
-            lattice: Lattice::sc(),
-            cells: [1, 3, 1],
-            law: (0.05, 0.0, 1.0, 0.4),
-            target: 0.25,
-            nev: 20,
-            window: Some((0.0, 0.5)),
-            general: false,
-        },
+        Case::new(Lattice::sc(), [1, 3, 1], (0.05, 0.0, 1.0, 0.4), 0.25).window(0.0, 0.5),
         // the zero cluster (translations and H-point rotations double, k = 0 rotations
         // simple) put 12 roots at k = 0 and 3 at H where the unit cell has 9 and 6
-        Case {
-            lattice: Lattice::bcc(),
-            cells: [1, 1, 1],
-            law: (1.0, 0.0, 0.5, 2.0 / 3.0),
-            target: 1.0,
-            nev: 4,
-            window: None,
-            general: true,
-        },
-        Case {
-            lattice: Lattice::bcc(),
-            cells: [2, 1, 2],
-            law: (0.05, 0.0, 0.1, 2.0),
-            target: 0.5,
-            nev: 16,
-            window: None,
-            general: false,
-        },
+        Case::new(Lattice::bcc(), [1, 1, 1], (1.0, 0.0, 0.5, 2.0 / 3.0), 1.0)
+            .nev(4)
+            .general(true),
+        Case::new(Lattice::bcc(), [2, 1, 2], (0.05, 0.0, 0.1, 2.0), 0.5).nev(16),
         // a root on the window's edge
-        Case {
-            lattice: Lattice::fcc(),
-            cells: [3, 1, 4],
-            law: (0.0, 0.01, 0.0, 0.1),
-            target: 1.25,
-            nev: 20,
-            window: Some((1.0, 1.5)),
-            general: false,
-        },
+        Case::new(Lattice::fcc(), [3, 1, 4], (0.0, 0.01, 0.0, 0.1), 1.25).window(1.0, 1.5),
     ];
     let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
     // modes returned and Bloch roots required (the dense spectra agree)
@@ -371,24 +378,8 @@ fn windows_and_mixed_zero_clusters_validate_completely() {
 #[test]
 fn small_overdamped_blocks_fall_back_to_the_whole_space() {
     let cases = [
-        Case {
-            lattice: Lattice::fcc(),
-            cells: [3, 2, 1],
-            law: (0.3, 0.3, 3.0, 2.0 / 3.0),
-            target: 1.0,
-            nev: 8,
-            window: None,
-            general: false,
-        },
-        Case {
-            lattice: Lattice::sc(),
-            cells: [3, 2, 4],
-            law: (3.0, 0.3, 1.0, 0.4),
-            target: 1.0,
-            nev: 8,
-            window: None,
-            general: false,
-        },
+        Case::new(Lattice::fcc(), [3, 2, 1], (0.3, 0.3, 3.0, 2.0 / 3.0), 1.0).nev(8),
+        Case::new(Lattice::sc(), [3, 2, 4], (3.0, 0.3, 1.0, 0.4), 1.0).nev(8),
     ];
     let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
     assert_eq!(got, vec![(9, 9), (12, 12)]);
@@ -403,58 +394,24 @@ fn small_overdamped_blocks_fall_back_to_the_whole_space() {
 #[test]
 fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
     let cases = [
-        Case {
-            lattice: Lattice::sc(),
-            cells: [1, 2, 1],
-            law: (0.0, 0.0, 0.1, 0.4),
-            target: 2.1,
-            nev: 20,
-            window: Some((2.0, 2.2)),
-            general: false,
-        },
-        Case {
-            lattice: Lattice::sc(),
-            cells: [4, 1, 2],
-            law: (3.0, 0.01, 3.0, 2.0 / 3.0),
-            target: 0.0,
-            nev: 1,
-            window: None,
-            general: true,
-        },
-        Case {
-            lattice: Lattice::fcc(),
-            cells: [1, 1, 3],
-            law: (3.0, 0.01, 0.5, 2.0 / 3.0),
-            target: 0.25,
-            nev: 20,
-            window: Some((0.0, 0.5)),
-            general: false,
-        },
+        Case::new(Lattice::sc(), [1, 2, 1], (0.0, 0.0, 0.1, 0.4), 2.1).window(2.0, 2.2),
+        Case::new(Lattice::sc(), [4, 1, 2], (3.0, 0.01, 3.0, 2.0 / 3.0), 0.0)
+            .nev(1)
+            .general(true),
+        Case::new(Lattice::fcc(), [1, 1, 3], (3.0, 0.01, 0.5, 2.0 / 3.0), 0.25).window(0.0, 0.5),
     ];
     let got: Vec<(usize, usize)> = cases.iter().map(validate_case).collect();
     assert_eq!(got, vec![(1, 1), (15, 15), (144, 144)]);
     // rK = 0: a cluster of simple zeros (K U = 0, D U != 0) as large as the block was cut
     // (24 of its 109 members) although the verification restart found no more
-    let zeros = validate_case(&Case {
-        lattice: Lattice::bcc(),
-        cells: [3, 3, 2],
-        law: (1.0, 0.0, 0.5, 2.0 / 3.0),
-        target: 0.5,
-        nev: 16,
-        window: None,
-        general: false,
-    });
+    let zeros = validate_case(
+        &Case::new(Lattice::bcc(), [3, 3, 2], (1.0, 0.0, 0.5, 2.0 / 3.0), 0.5).nev(16),
+    );
     assert_eq!(zeros, (121, 121));
     // a window whose four roots sit at Im w = 0.886, behind 233 nearer roots: none came back
-    let high = validate_case(&Case {
-        lattice: Lattice::bcc(),
-        cells: [4, 2, 3],
-        law: (0.01, 0.01, 1.0, 0.1),
-        target: 0.325,
-        nev: 20,
-        window: Some((0.3, 0.35)),
-        general: false,
-    });
+    let high = validate_case(
+        &Case::new(Lattice::bcc(), [4, 2, 3], (0.01, 0.01, 1.0, 0.1), 0.325).window(0.3, 0.35),
+    );
     assert_eq!(high, (4, 4));
 }
 
@@ -466,14 +423,7 @@ fn whole_space_junk_slow_root_clusters_and_overdamped_windows_validate() {
 /// (session 8): the 17 line mechanisms left fit in one block, and the set is complete.
 #[test]
 fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
-    let m = Model::new(
-        Lattice::sc(),
-        ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap(),
-        0.4,
-    )
-    .unwrap();
-    let block = Block::uniform(&m.lattice, [2, 2, 4], Boundary::Periodic).unwrap();
-    let mat = Matrices::assemble(&block, &m);
+    let (m, block, mat) = periodic_block(&Lattice::sc(), [2, 2, 4], (0.0, 0.0, 0.0, 0.4));
     let opts = ModeOptions {
         target: 0.1,
         window: Some((0.0, 0.2)),
@@ -509,16 +459,10 @@ fn an_exhausted_space_returns_no_roots_from_outside_the_operators_range() {
 /// the iteration's guard) and three were missing.
 #[test]
 fn roots_tying_with_the_deflated_zeros_come_back_whole() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::bcc(),
-        cells: [4, 3, 4],
-        law: (3.0, 0.3, 0.0, 0.4),
-        target: 0.5,
-        nev: 16,
-        window: None,
-        general: false,
-    });
-    assert_eq!((modes, required), (20, 20));
+    assert_complete(
+        &Case::new(Lattice::bcc(), [4, 3, 4], (3.0, 0.3, 0.0, 0.4), 0.5).nev(16),
+        20,
+    );
 }
 
 /// A group of close clusters larger than the block: FCC 6^3 periodic at rK = 0 has two
@@ -558,16 +502,10 @@ fn a_stagnating_iteration_grows_its_block_and_converges() {
 /// session 6), which validation then counted missing.
 #[test]
 fn contamination_from_a_nearly_degenerate_cluster_is_no_bloch_wave() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::sc(),
-        cells: [2, 4, 3],
-        law: (1e-6, 2.0, 0.5, 2.0),
-        target: 2.0,
-        nev: 30,
-        window: None,
-        general: false,
-    });
-    assert_eq!((modes, required), (30, 30));
+    assert_complete(
+        &Case::new(Lattice::sc(), [2, 4, 3], (1e-6, 2.0, 0.5, 2.0), 2.0).nev(30),
+        30,
+    );
 }
 
 /// A cluster grouped at the relative tolerance can hold nearly degenerate roots that differ by
@@ -578,16 +516,10 @@ fn contamination_from_a_nearly_degenerate_cluster_is_no_bloch_wave() {
 /// (cluster, k) group they match the Bloch roots to rounding.
 #[test]
 fn nearly_degenerate_roots_in_one_cluster_keep_their_own_frequencies() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::sc(),
-        cells: [4, 1, 3],
-        law: (1e-6, 2.0, 0.1, 0.4),
-        target: 2.0,
-        nev: 20,
-        window: None,
-        general: true,
-    });
-    assert_eq!((modes, required), (21, 21));
+    assert_complete(
+        &Case::new(Lattice::sc(), [4, 1, 3], (1e-6, 2.0, 0.1, 0.4), 2.0).general(true),
+        21,
+    );
 }
 
 /// The same on a heavily damped, nearly frictionless block: FCC 1x3x3 at zeta 0.05, rK 0.01,
@@ -595,16 +527,10 @@ fn nearly_degenerate_roots_in_one_cluster_keep_their_own_frequencies() {
 /// cluster's mean, against validate's 1e-9).
 #[test]
 fn slow_overdamped_roots_in_one_cluster_keep_their_own_frequencies() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [1, 3, 3],
-        law: (0.05, 0.01, 3.0, 0.1),
-        target: 0.1,
-        nev: 20,
-        window: None,
-        general: true,
-    });
-    assert_eq!((modes, required), (25, 25));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [1, 3, 3], (0.05, 0.01, 3.0, 0.1), 0.1).general(true),
+        25,
+    );
 }
 
 /// Frictionless blocks (rK = 0) have three free rotations per sphere: exact double roots
@@ -618,57 +544,20 @@ fn slow_overdamped_roots_in_one_cluster_keep_their_own_frequencies() {
 /// the proportional path and 90 with `--general`.
 #[test]
 fn free_rotations_leave_the_iteration_and_zero_clusters_come_back_whole() {
-    for (lattice, cells, law, target, window, general, count) in [
-        (
-            Lattice::fcc(),
-            [1, 3, 2],
-            (0.0, 0.0, 0.0, 0.4),
-            0.0,
-            None,
-            false,
-            158,
-        ),
-        (
-            Lattice::sc(),
-            [4, 2, 2],
-            (0.0, 0.0, 0.0, 0.4),
-            0.0,
-            None,
-            false,
-            136,
-        ),
-        (
-            Lattice::sc(),
-            [2, 4, 2],
-            (1e-6, 0.0, 0.0, 0.4),
-            0.1,
-            Some((0.0, 0.5)),
-            false,
-            136,
-        ),
-        (
-            Lattice::sc(),
-            [2, 4, 2],
-            (1e-6, 0.0, 0.0, 0.4),
-            0.1,
-            Some((0.0, 0.5)),
-            true,
-            136,
-        ),
+    let undamped = (0.0, 0.0, 0.0, 0.4);
+    let window = Case::new(Lattice::sc(), [2, 4, 2], (1e-6, 0.0, 0.0, 0.4), 0.1).window(0.0, 0.5);
+    for (case, count) in [
+        (Case::new(Lattice::fcc(), [1, 3, 2], undamped, 0.0), 158),
+        (Case::new(Lattice::sc(), [4, 2, 2], undamped, 0.0), 136),
+        (window.clone(), 136),
+        (window.general(true), 136),
     ] {
-        let (modes, required) = validate_case(&Case {
-            lattice,
-            cells,
-            law,
-            target,
-            nev: 20,
-            window,
-            general,
-        });
         assert_eq!(
-            (modes, required),
+            validate_case(&case),
             (count, count),
-            "{cells:?} general {general}"
+            "{:?} general {}",
+            case.cells,
+            case.general
         );
     }
 }
@@ -679,16 +568,10 @@ fn free_rotations_leave_the_iteration_and_zero_clusters_come_back_whole() {
 /// wanted disk; one member converged anyway and was returned, two were missing.
 #[test]
 fn a_cluster_on_a_window_edge_comes_back_whole() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::sc(),
-        cells: [4, 2, 2],
-        law: (1e-6, 0.0, 1.0, 0.4),
-        target: 2.0,
-        nev: 20,
-        window: Some((2.0, 2.05)),
-        general: false,
-    });
-    assert_eq!((modes, required), (20, 20));
+    assert_complete(
+        &Case::new(Lattice::sc(), [4, 2, 2], (1e-6, 0.0, 1.0, 0.4), 2.0).window(2.0, 2.05),
+        20,
+    );
 }
 
 /// Critical damping: FCC 2x2x3 at zeta 1, rK = rD = 0 (D = 2 K) has modes with mu = 1, whose
@@ -700,16 +583,10 @@ fn a_cluster_on_a_window_edge_comes_back_whole() {
 /// by computing every mu.
 #[test]
 fn critically_damped_pairs_on_a_window_edge_validate() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [2, 2, 3],
-        law: (1.0, 0.0, 0.0, 0.4),
-        target: 1.0,
-        nev: 20,
-        window: Some((0.0, 0.2)),
-        general: false,
-    });
-    assert_eq!((modes, required), (576, 576));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [2, 2, 3], (1.0, 0.0, 0.0, 0.4), 1.0).window(0.0, 0.2),
+        576,
+    );
 }
 
 /// A stagnating Lanczos iteration doubles its block, as the general path's does: FCC 4^3,
@@ -717,16 +594,10 @@ fn critically_damped_pairs_on_a_window_edge_validate() {
 /// wanted values from restart 17 on and ended in an error after 300 restarts.
 #[test]
 fn a_stagnating_lanczos_iteration_grows_its_block() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [4, 4, 4],
-        law: (0.0, 0.01, 0.0, 2.0 / 3.0),
-        target: 2.0,
-        nev: 20,
-        window: Some((2.0, 2.05)),
-        general: false,
-    });
-    assert_eq!((modes, required), (122, 122));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [4, 4, 4], (0.0, 0.01, 0.0, 2.0 / 3.0), 2.0).window(2.0, 2.05),
+        122,
+    );
 }
 
 /// A block with nothing to iterate on: a single SC sphere at rK = 0 has K = D = 0 on every
@@ -736,16 +607,15 @@ fn a_stagnating_lanczos_iteration_grows_its_block() {
 #[test]
 fn a_block_of_free_dofs_only_is_all_exact_zeros() {
     for general in [false, true] {
-        let (modes, required) = validate_case(&Case {
-            lattice: Lattice::sc(),
-            cells: [1, 1, 1],
-            law: (0.0, 0.0, 0.5, 0.4),
-            target: 3.0,
-            nev: 4,
-            window: None,
-            general,
-        });
-        assert_eq!((modes, required), (12, 12), "general {general}");
+        assert_eq!(
+            validate_case(
+                &Case::new(Lattice::sc(), [1, 1, 1], (0.0, 0.0, 0.5, 0.4), 3.0)
+                    .nev(4)
+                    .general(general)
+            ),
+            (12, 12),
+            "general {general}"
+        );
     }
 }
 
@@ -755,16 +625,10 @@ fn a_block_of_free_dofs_only_is_all_exact_zeros() {
 /// third came back from the QEP as a root w = 1.6e-7 - 1.1e-7j. All 12 zeros are exact now.
 #[test]
 fn every_mechanism_of_a_zero_cluster_is_deflated() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::bcc(),
-        cells: [2, 3, 2],
-        law: (3.0, 2.0, 1.0, 0.1),
-        target: 5.0,
-        nev: 1,
-        window: None,
-        general: false,
-    });
-    assert_eq!((modes, required), (12, 12));
+    assert_complete(
+        &Case::new(Lattice::bcc(), [2, 3, 2], (3.0, 2.0, 1.0, 0.1), 5.0).nev(1),
+        12,
+    );
 }
 
 /// A start vector's components along the deflated rigid-body modes are amplified by
@@ -774,14 +638,7 @@ fn every_mechanism_of_a_zero_cluster_is_deflated() {
 /// (a version of this session's change) it came back 1.3e-11 off.
 #[test]
 fn deflated_directions_do_not_leak_into_the_other_modes() {
-    let m = Model::new(
-        Lattice::sc(),
-        ContactLaw::nondimensional(0.0, 0.0, 0.0).unwrap(),
-        0.4,
-    )
-    .unwrap();
-    let block = Block::uniform(&m.lattice, [1, 2, 1], Boundary::Periodic).unwrap();
-    let mat = Matrices::assemble(&block, &m);
+    let (m, _, mat) = periodic_block(&Lattice::sc(), [1, 2, 1], (0.0, 0.0, 0.0, 0.4));
     let opts = ModeOptions {
         target: 0.0,
         nev: 4,
@@ -811,28 +668,16 @@ fn deflated_directions_do_not_leak_into_the_other_modes() {
 /// validates completely.
 #[test]
 fn decay_roots_beside_structural_zeros_validate_completely() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [2, 1, 4],
-        law: (1e-6, 0.0, 0.5, 0.4),
-        target: 0.1,
-        nev: 1,
-        window: None,
-        general: false,
-    });
-    assert_eq!((modes, required), (181, 181));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [2, 1, 4], (1e-6, 0.0, 0.5, 0.4), 0.1).nev(1),
+        181,
+    );
     // the whole space (a window over every root of a heavily overdamped block) keeps the
     // simple zeros in the pencil: removed there, 5 of 576 roots came back with mixed vectors
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [4, 3, 1],
-        law: (3.0, 0.0, 3.0, 0.4),
-        target: 5.0,
-        nev: 20,
-        window: Some((0.0, 0.5)),
-        general: false,
-    });
-    assert_eq!((modes, required), (576, 576));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [4, 3, 1], (3.0, 0.0, 3.0, 0.4), 5.0).window(0.0, 0.5),
+        576,
+    );
 }
 
 /// Free rotations (kt = dt = 0) on the general path: K and D do not touch the rotation DOFs,
@@ -842,14 +687,10 @@ fn decay_roots_beside_structural_zeros_validate_completely() {
 /// linearisation and reported exactly, complete in under a second.
 #[test]
 fn free_rotations_on_the_general_path_are_exact_double_zeros() {
-    let (modes, required) = validate_case(&Case {
-        lattice: Lattice::fcc(),
-        cells: [3, 4, 1],
-        law: (0.05, 0.0, 0.0, 2.0 / 3.0),
-        target: 0.1,
-        nev: 20,
-        window: Some((0.0, 0.05)),
-        general: true,
-    });
-    assert_eq!((modes, required), (294, 294));
+    assert_complete(
+        &Case::new(Lattice::fcc(), [3, 4, 1], (0.05, 0.0, 0.0, 2.0 / 3.0), 0.1)
+            .window(0.0, 0.05)
+            .general(true),
+        294,
+    );
 }
