@@ -21,7 +21,7 @@ use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::traits::ComplexField;
-use faer::{Mat, MatMut, Par};
+use faer::{Mat, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
 /// Nested-dissection tree over spheres.
@@ -284,6 +284,26 @@ fn neg_one<T: ComplexField>() -> T {
     -T::one_impl()
 }
 
+/// The front's update F22 -= L R, lower triangle only (F22 is symmetric).
+fn subtract_lower<T: ComplexField>(
+    f22: MatMut<'_, T>,
+    l: MatRef<'_, T>,
+    r: MatRef<'_, T>,
+    par: Par,
+) {
+    faer::linalg::matmul::triangular::matmul(
+        f22,
+        BlockStructure::TriangularLower,
+        faer::Accum::Add,
+        l,
+        BlockStructure::Rectangular,
+        r,
+        BlockStructure::Rectangular,
+        neg_one::<T>(),
+        par,
+    );
+}
+
 /// In-place unpivoted LDL^T of the m x c panel `p` (m >= c; the top c x c block is the
 /// diagonal block, its lower triangle used). Recursive on columns so that the work is in
 /// large matrix products. Fails on a zero or non-finite pivot.
@@ -493,17 +513,7 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
             if b > 0 {
                 // F22 -= L21 D L21^T (lower triangle)
                 let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
-                faer::linalg::matmul::triangular::matmul(
-                    f22.as_mut(),
-                    BlockStructure::TriangularLower,
-                    faer::Accum::Add,
-                    p.as_ref().subrows(a, b),
-                    BlockStructure::Rectangular,
-                    w.transpose(),
-                    BlockStructure::Rectangular,
-                    neg_one::<T>(),
-                    par,
-                );
+                subtract_lower(f22.as_mut(), p.as_ref().subrows(a, b), w.transpose(), par);
             }
             let stored = p.nrows() * a - a * (a - 1) / 2;
             (NodeNum::Ldl { l: p }, stored, false)
@@ -517,17 +527,7 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
             let mut x = p0.as_ref().subrows(a, b).transpose().to_owned();
             if b > 0 {
                 lu.solve_in_place(x.as_mut());
-                faer::linalg::matmul::triangular::matmul(
-                    f22.as_mut(),
-                    BlockStructure::TriangularLower,
-                    faer::Accum::Add,
-                    p0.as_ref().subrows(a, b),
-                    BlockStructure::Rectangular,
-                    x.as_ref(),
-                    BlockStructure::Rectangular,
-                    neg_one::<T>(),
-                    par,
-                );
+                subtract_lower(f22.as_mut(), p0.as_ref().subrows(a, b), x.as_ref(), par);
             }
             (NodeNum::Lu { lu, x }, a * a + a * b, true)
         };
