@@ -694,3 +694,38 @@ fn free_rotations_on_the_general_path_are_exact_double_zeros() {
         294,
     );
 }
+
+/// Rotation-only mechanisms at kt = 0 keep the reduced pencil (session 9). BCC 3x1x2 at
+/// zeta 1e-6, rK 0, rD 0.1: the H-point counter-rotations (K U = D U = 0) live on the
+/// structural rotation DOFs alone, which made the mechanism round fall back to the full
+/// linearisation, where the 33 structural zeros (1e-6 from their decay roots) scattered by
+/// 1e-10: at target 0.1 the decay roots came back 1.7e-3 off and 66 of 78 roots were counted
+/// missing; at target 0, 33 of 45. Deflated as [U; 0] in the reduced pencil and reported twice
+/// (the structural zeros then span the rest), both sets are complete.
+#[test]
+fn rotation_only_mechanisms_are_deflated_in_the_reduced_pencil() {
+    let case = Case::new(Lattice::bcc(), [3, 1, 2], (1e-6, 0.0, 0.1, 0.4), 0.1);
+    assert_complete(&case, 78);
+    assert_complete(
+        &Case {
+            target: 0.0,
+            ..case
+        },
+        51,
+    );
+}
+
+/// A whole-space run under light damping keeps the structural zeros out of the pencil
+/// (session 9). FCC 2x1x2 at zeta 1e-6, rK 0, rD 0.1, Q 2, window 0:0.5, `--general`: in the
+/// full linearisation each structural zero and its decay root 1e-6 away form a nearly
+/// defective pair; the zeros scattered, a decay root came back 8.5e-4 off and 96 of 102
+/// roots were counted missing.
+#[test]
+fn a_whole_space_run_under_light_damping_keeps_the_reduced_pencil() {
+    assert_complete(
+        &Case::new(Lattice::fcc(), [2, 1, 2], (1e-6, 0.0, 0.1, 2.0), 0.5)
+            .window(0.0, 0.5)
+            .general(true),
+        102,
+    );
+}

@@ -256,6 +256,15 @@ impl Matrices {
             .collect()
     }
 
+    /// Entry (i, i) of the pattern's values `val` (K or D), 0 where the pattern has none.
+    pub fn diagonal_entry(&self, val: &[f64], i: usize) -> f64 {
+        let r = self.col_ptr[i]..self.col_ptr[i + 1];
+        match self.row_idx[r.clone()].binary_search(&i) {
+            Ok(p) => val[r.start + p],
+            Err(_) => 0.0,
+        }
+    }
+
     /// Degrees of freedom that neither K nor D touches (both columns exactly zero: every
     /// rotation when kt = dt = 0). Such a DOF decouples from the QEP, whose row there is
     /// lambda^2 m_i u_i = 0: a defective double root w = 0 with the unit vector e_i.

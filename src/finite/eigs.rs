@@ -1031,15 +1031,22 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     let rigid_whole = mat.rigid_modes();
     let label = rigid_description(&rigid_whole, 0);
     let rigid = off_dofs(rigid_whole.clone(), &isolated, &mat.mass);
-    let reduced = |null: &[Vec<f64>]| -> Removed<'_> {
-        let clear = |dofs: &[usize]| null.iter().all(|t| dofs.iter().all(|&i| t[i] == 0.0));
-        if clear(&structural) && clear(&isolated) {
-            Removed {
-                simple: &structural,
-                isolated: &isolated,
-            }
-        } else {
-            Removed::default()
+    // a null vector that lives on the structural DOFs alone (the BCC H-point counter-rotation
+    // at kt = 0) is a simple zero of the reduced pencil, [U; 0], whose M-orthogonal
+    // complement is invariant too (U^T Q(s) = s^2 U^T M), so it is deflated there and the
+    // round keeps the reduced pencil (BCC 3x1x2 at zeta 1e-6, rK 0, rD 0.1, target 0.1: in
+    // the full linearisation the 33 structural zeros, 1e-6 from their decay roots, came back
+    // scattered by 1e-10 and the decay roots 1e-3 off)
+    let reduced = |null: &[Vec<f64>]| -> (Vec<Vec<f64>>, Removed<'_>) {
+        match fit_reduced(mat, null, &structural, &isolated) {
+            Some(clean) => (
+                clean,
+                Removed {
+                    simple: &structural,
+                    isolated: &isolated,
+                },
+            ),
+            None => (null.to_vec(), Removed::default()),
         }
     };
     // one Krylov round on this factorisation with `null` deflated
@@ -1048,7 +1055,8 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
                  label: &str,
                  messages: &mut Vec<String>,
                  log: &mut dyn FnMut(&str)| {
-        iterate_qep(mat, o, &lu, s, null, reduced(null), label, messages, log)
+        let (null, removed) = reduced(null);
+        iterate_qep(mat, o, &lu, s, &null, removed, label, messages, log)
     };
     let mut round_messages = Vec::new();
     let mut r = match round(o, &rigid, &label, &mut round_messages, log) {
@@ -1169,6 +1177,133 @@ fn solution(r: Round, shift: C64, factorization: f64, messages: Vec<String>) -> 
         block: r.block,
         max_dim: r.max_dim,
     }
+}
+
+/// The roots w = 0 that the deflated null vector `t` stands for: two (a defective double
+/// root, [t; 0] and [0; t] in the linearisation), or one where it lives on the removed
+/// structural DOFs alone (the reduced pencil holds only [t; 0]; the other zero is among the
+/// structural DOFs' exact ones).
+fn null_roots(t: &[f64], structural: &[usize]) -> usize {
+    let mut on = vec![false; t.len()];
+    for &i in structural {
+        on[i] = true;
+    }
+    let alone = !structural.is_empty() && t.iter().zip(&on).all(|(&a, &s)| s || a == 0.0);
+    if alone {
+        1
+    } else {
+        2
+    }
+}
+
+/// Whether some structural DOF (K e_i = 0) is damped so lightly that its simple zero and its
+/// decay root, lambda = -d_ii / m_i to first order, lie within 1e-4 of the block's frequency
+/// scale sqrt(max k_jj / m_j) of each other: a nearly defective pair in the full pencil.
+fn light_structural(mat: &Matrices, structural: &[usize]) -> bool {
+    let scale = (0..mat.n)
+        .map(|j| mat.diagonal_entry(&mat.k, j) / mat.mass[j])
+        .fold(0.0, f64::max)
+        .sqrt();
+    structural
+        .iter()
+        .any(|&i| mat.diagonal_entry(&mat.d, i) / mat.mass[i] < 1e-4 * scale)
+}
+
+/// One pivot DOF per vector of the M-orthonormal `vecs` (supported on `dofs`): Gaussian
+/// elimination with partial pivoting on their M^(1/2)-scaled entries, so the submatrix at the
+/// pivots is nonsingular and the unit vectors of the other DOFs, projected M-orthogonally off
+/// `vecs`, span the complement of `vecs` in the span of all of them.
+fn elimination_pivots(vecs: &[&Vec<f64>], dofs: &[usize], mass: &[f64]) -> Vec<usize> {
+    let mut w: Vec<Vec<f64>> = vecs
+        .iter()
+        .map(|t| dofs.iter().map(|&i| t[i] * mass[i].sqrt()).collect())
+        .collect();
+    let mut used = vec![false; dofs.len()];
+    let mut pivots = Vec::with_capacity(vecs.len());
+    for j in 0..w.len() {
+        let Some(p) = (0..dofs.len())
+            .filter(|&r| !used[r])
+            .max_by(|&a, &b| w[j][a].abs().total_cmp(&w[j][b].abs()))
+        else {
+            break;
+        };
+        used[p] = true;
+        pivots.push(dofs[p]);
+        let (head, tail) = w.split_at_mut(j + 1);
+        let col = &head[j];
+        for other in tail {
+            let f = other[p] / col[p];
+            if f != 0.0 && f.is_finite() {
+                for (x, &y) in other.iter_mut().zip(col) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    pivots
+}
+
+/// The null vectors `null` made fit for the reduced linearisation of [`iterate_qep`], which
+/// drops the structural DOFs' velocities and the isolated DOFs: each must vanish on the
+/// isolated DOFs and either vanish on the structural ones or live on them alone. Rounding
+/// below 1e-10 of a vector's M-norm on the side where it should vanish is cleared (the
+/// mechanisms come from an iteration), and the set is M-orthonormalised again. None where a
+/// vector mixes both sides (free blocks' rigid rotations): that round keeps the full
+/// linearisation.
+fn fit_reduced(
+    mat: &Matrices,
+    null: &[Vec<f64>],
+    structural: &[usize],
+    isolated: &[usize],
+) -> Option<Vec<Vec<f64>>> {
+    let mut side = vec![0u8; mat.n];
+    for &i in structural {
+        side[i] = 1;
+    }
+    for &i in isolated {
+        side[i] = 2;
+    }
+    let part = |t: &[f64], which: u8| -> f64 {
+        (0..mat.n)
+            .filter(|&i| side[i] == which)
+            .map(|i| t[i] * t[i] * mat.mass[i])
+            .sum::<f64>()
+            .sqrt()
+    };
+    let mut out: Vec<Vec<f64>> = Vec::with_capacity(null.len());
+    let mut cleaned = false;
+    for t in null {
+        let total = (0..mat.n)
+            .map(|i| t[i] * t[i] * mat.mass[i])
+            .sum::<f64>()
+            .sqrt();
+        let small = 1e-10 * total;
+        if part(t, 2) > small {
+            return None;
+        }
+        let keep = if part(t, 1) <= small {
+            0
+        } else if part(t, 0) <= small {
+            1
+        } else {
+            return None;
+        };
+        let v: Vec<f64> = (0..mat.n)
+            .map(|i| if side[i] == keep { t[i] } else { 0.0 })
+            .collect();
+        if v != *t {
+            if !mat.is_null_vector(&v) {
+                return None;
+            }
+            cleaned = true;
+        }
+        if cleaned {
+            out.push(mat.m_orthonormalized(v, &out, 1e-6)?);
+        } else {
+            out.push(v);
+        }
+    }
+    Some(out)
 }
 
 /// The span of the null vectors `vecs` (K U = D U = 0) with the DOFs `dofs` removed:
@@ -1307,8 +1442,13 @@ fn iterate_qep(
     let t = Instant::now();
     // in the whole space Rayleigh-Ritz is exact and the simple zeros need no removal; kept
     // there, the reduced pencil's vectors of close overdamped roots came out mixed (FCC 4x3x1
-    // at zeta 3, rK 0, rD 3, window 0:0.5: 5 of 576 roots missing against 0 in the full one)
-    let whole_space = o.max_dim.is_some_and(|d| d >= 2 * n);
+    // at zeta 3, rK 0, rD 3, window 0:0.5: 5 of 576 roots missing against 0 in the full one).
+    // Not under light damping, though: each structural zero has a decay root about
+    // d_ii / m_i away, and in the full pencil it is as ill-conditioned as that pair is close
+    // (FCC 3x3x2 at zeta 1e-6, rK 0, rD 0.1, Q 2, target 0.5, `--general`: 432 zeros
+    // scattered by 1e-10 among decay roots of 1e-6, and 432 roots counted missing)
+    let whole_space =
+        o.max_dim.is_some_and(|d| d >= 2 * n) && !light_structural(mat, removed.simple);
     let structural = if whole_space { &[][..] } else { removed.simple };
     let isolated = removed.isolated;
     let removed = Removed {
@@ -1345,6 +1485,7 @@ fn iterate_qep(
         ));
     }
     let singles = structural.len() + 2 * isolated.len();
+    let null_zeros: usize = null.iter().map(|t| null_roots(t, structural)).sum();
     // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
     // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
     // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
@@ -1367,7 +1508,7 @@ fn iterate_qep(
             messages.push(m);
         }
         deflated_opts = ModeOptions {
-            nev: o.nev.saturating_sub(2 * null.len() + singles).max(1),
+            nev: o.nev.saturating_sub(null_zeros + singles).max(1),
             // at target 0, w and -conj(w) tie in distance, so every cluster of the spectrum is
             // wanted twice over: a larger block keeps the doubled clusters below the block
             // size (FCC 4^3, nev 12: block 24 took 236 restarts, 32 took 29)
@@ -1459,7 +1600,7 @@ fn iterate_qep(
     };
     let required = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
-        required_count(&ws, o, if at_zero { 0 } else { 2 * null.len() + singles })
+        required_count(&ws, o, if at_zero { 0 } else { null_zeros + singles })
     };
     let at_risk = |th: &[c64]| {
         let ws: Vec<C64> = th.iter().map(|&t| to_omega(t)).collect();
@@ -1620,19 +1761,45 @@ fn finish_modes(
         e
     };
     // the exact zeros: two per deflated null vector and per isolated DOF (double roots), one
-    // per structural DOF
+    // per structural DOF. A null vector on the structural DOFs alone (a rotation-only
+    // mechanism at kt = 0) is a defective double root inside their span: it is reported twice,
+    // and the structural zeros are the rest of that span (one unit vector per pivot DOF
+    // fewer, the others projected M-orthogonally off it), so the zero cluster's vectors show
+    // each root's multiplicity (the H-point of BCC 3x1x2 at rK = 0 has six zeros, three of
+    // them double)
     let nd = 2 * null.len();
     let ni = nd + 2 * removed.isolated.len();
+    let alone: Vec<&Vec<f64>> = null
+        .iter()
+        .filter(|t| null_roots(t, removed.simple) == 1)
+        .collect();
+    let pivots = elimination_pivots(&alone, removed.simple, &mat.mass);
+    let simple: Vec<usize> = removed
+        .simple
+        .iter()
+        .copied()
+        .filter(|i| !pivots.contains(i))
+        .collect();
     let zero_vector = |i: usize| -> Vec<C64> {
         if i < nd {
             to_complex(&null[i / 2])
         } else if i < ni {
             unit(removed.isolated[(i - nd) / 2])
         } else {
-            unit(removed.simple[i - ni])
+            let d = simple[i - ni];
+            let mut e = unit(d);
+            for t in &alone {
+                let c = t[d] * mat.mass[d];
+                if c != 0.0 {
+                    for (x, &a) in e.iter_mut().zip(t.iter()) {
+                        *x -= C64::new(c * a, 0.0);
+                    }
+                }
+            }
+            e
         }
     };
-    let nz = ni + removed.simple.len();
+    let nz = ni + simple.len();
     let mode = |w: C64, x: &[C64], cluster: usize| FiniteMode {
         omega: w,
         backward_error: mat.backward_error(w, x),
