@@ -1183,7 +1183,10 @@ fn a_wanted_disk_holding_the_overdamped_limit_is_solved_completely() {
 /// two roots at distance 3.687 and the six zeros at distance 4; the guard is one of many slow
 /// overdamped roots at distance 4.011, which did not converge to the tolerance in 300
 /// restarts (the block was then solved in the whole space). Now it is accepted once its
-/// residual is below a tenth of its relative gap, and the set is the dense spectrum's.
+/// residual is below a tenth of its relative gap, and the set is the dense spectrum's: in the
+/// restarted iteration itself (184 restarts, `stall_fallback` off), and by default, where the
+/// stalled iteration hands over to the whole space after 80 restarts (session 9: 10 s
+/// instead of 21 s).
 #[test]
 fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
     let law = ContactLaw::nondimensional(1.0, 0.3, 0.5).unwrap();
@@ -1192,17 +1195,23 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
         law,
         [Boundary::Periodic, Boundary::Free, Boundary::Periodic],
     );
-    let sol = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
+    let restarted = ModeOptions {
+        stall_fallback: false,
+        ..options(4.0, 8, &law, false)
+    };
+    let sol = solve_modes(&mat, &restarted, |_| {}).unwrap();
     assert!(
         !sol.messages.iter().any(|m| m.contains("whole space")),
         "{:?}",
         sol.messages
     );
-    assert!(sol.restarts < 200, "{} restarts", sol.restarts);
-    assert_eq!(sol.modes.len(), 8);
-    let zeros = zeros_exact_and_rest_on_dense(&mat, &sol, 1e-11, "near-tie guard");
-    assert_eq!(zeros, 6);
-    // the two others are the dense spectrum's nearest non-zero roots
+    assert!(sol.restarts < 300, "{} restarts", sol.restarts);
+    let fallback = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
+    assert!(
+        fallback.messages.iter().any(|m| m.contains("whole space")),
+        "{:?}",
+        fallback.messages
+    );
     let dense = dense_roots(&mat).unwrap();
     let mut d: Vec<f64> = dense
         .iter()
@@ -1210,11 +1219,17 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
         .map(|(w, _)| (w - C64::new(4.0, 0.0)).norm())
         .collect();
     d.sort_by(f64::total_cmp);
-    for m in sol.modes.iter().filter(|m| m.omega.norm() > 0.0) {
-        let dm = (m.omega - C64::new(4.0, 0.0)).norm();
-        assert!((dm - d[0]).abs() <= 1e-9 * d[0], "{dm} vs {}", d[0]);
-    }
     assert!(d[1] - d[0] <= 1e-9 * d[0] && d[2] > 4.0, "{:?}", &d[..3]);
+    for sol in [&sol, &fallback] {
+        assert_eq!(sol.modes.len(), 8);
+        let zeros = zeros_exact_and_rest_on_dense(&mat, sol, 1e-11, "near-tie guard");
+        assert_eq!(zeros, 6);
+        // the two others are the dense spectrum's nearest non-zero roots
+        for m in sol.modes.iter().filter(|m| m.omega.norm() > 0.0) {
+            let dm = (m.omega - C64::new(4.0, 0.0)).norm();
+            assert!((dm - d[0]).abs() <= 1e-9 * d[0], "{dm} vs {}", d[0]);
+        }
+    }
 }
 
 /// Zero tangential stiffness with tangential damping (kt = 0 < dt): K does not touch the

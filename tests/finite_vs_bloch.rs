@@ -729,3 +729,16 @@ fn a_whole_space_run_under_light_damping_keeps_the_reduced_pencil() {
         102,
     );
 }
+
+/// A window edge on the imaginary axis holds both members of a critically damped pair on the
+/// general path (session 9). BCC 3x1x2 at zeta 0.05, rK 0.01, rD 0.5, Q 2/3, window 0:0.5:
+/// three TO pairs at k = 0 are critically damped (w = 0.4j, double); the QEP solver splits
+/// each by about sqrt(eps) |w|, one member at Re w = -7e-9, which fell out of the window:
+/// 3 of 48 roots were counted missing.
+#[test]
+fn critically_damped_pairs_on_the_general_path_stay_in_a_window_from_zero() {
+    assert_complete(
+        &Case::new(Lattice::bcc(), [3, 1, 2], (0.05, 0.01, 0.5, 2.0 / 3.0), 1.0).window(0.0, 0.5),
+        48,
+    );
+}

@@ -82,6 +82,12 @@ pub struct ModeOptions {
     pub max_cluster: usize,
     /// Sparse factorisation of the shifted matrix.
     pub factorization: Factorization,
+    /// A small block (at most [`WHOLE_SPACE_RETRY`] roots) whose restarted iteration stalls
+    /// (no new converged value in [`crate::qep::shift_invert::GIVE_UP_RESTARTS`] restarts at
+    /// its largest block) is repeated in the whole Krylov space rather than restarted up to
+    /// `max_restarts`. True by default; false keeps every restart (for tests of the
+    /// restarted iteration itself).
+    pub stall_fallback: bool,
 }
 
 /// Which sparse LU factorises Q(s) (or K - sigma M).
@@ -149,6 +155,7 @@ impl Default for ModeOptions {
             proportional: None,
             max_cluster: 16,
             factorization: Factorization::NestedDissection,
+            stall_fallback: true,
         }
     }
 }
@@ -304,8 +311,31 @@ pub fn in_window(w: C64, a: f64, b: f64, rel: f64) -> bool {
     // relative to the root, but no wider than the window's own scale: a root far up the
     // imaginary axis must not reach a window away from Re w = 0
     let slack = (rel * w.norm()).min(window_slack(a, b, rel));
-    w.re >= a - slack && w.re <= b + slack
+    // an edge on the imaginary axis holds both members of a critically damped pair, which
+    // split by about sqrt(eps) |w| in any direction (BCC 3x1x2 at zeta 0.05, rK 0.01, rD 0.5,
+    // Q 2/3, window 0:0.5, general path: three pairs at w = 0.4j, the member of each with
+    // Re w = -7e-9 left out and counted missing)
+    let axis = AXIS_SLACK * w.norm();
+    let (lo, hi) = (
+        if a == 0.0 { slack.max(axis) } else { slack },
+        if b == 0.0 { slack.max(axis) } else { slack },
+    );
+    w.re >= a - lo && w.re <= b + hi
 }
+
+/// How far from the window's centre the roots that [`in_window`] counts in can lie, when the
+/// highest of them is at Im w = `im_max`: the wanted disk must reach that far.
+fn window_reach(a: f64, b: f64, rel: f64, im_max: f64) -> f64 {
+    let mut edge = window_slack(a, b, rel);
+    if a == 0.0 || b == 0.0 {
+        edge = edge.max(AXIS_SLACK * a.abs().max(b.abs()).hypot(im_max));
+    }
+    (0.5 * (b - a) + edge).hypot(im_max)
+}
+
+/// Relative slack of a window edge on the imaginary axis (see [`in_window`]): the coalescing
+/// limit of `validate` (`analysis::validate::COALESCING_TOL`).
+const AXIS_SLACK: f64 = 1e-7;
 
 /// The widest slack [`in_window`] gives an edge: the wanted disk of a window reaches that
 /// far too, so that every root the selection counts in has converged. Without it a cluster on
@@ -652,7 +682,7 @@ pub fn solve_modes(
 const WHOLE_SPACE_WINDOW: usize = 1200;
 
 /// Blocks of at most this many roots (2 x DOF) retry a failed iteration in the whole space.
-const WHOLE_SPACE_RETRY: usize = 2400;
+pub const WHOLE_SPACE_RETRY: usize = 2400;
 
 /// Whether a block of 2n roots may be solved in the whole Krylov space: at most `limit` roots,
 /// and no subspace size of the user's that already says otherwise.
@@ -881,13 +911,12 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
     match o.window {
         Some((a, b)) => {
             let c = C64::new(0.5 * (a + b), 0.0);
-            let h = 0.5 * (b - a);
             let im_max = ws
                 .iter()
                 .filter(|w| in_window(**w, a, b, o.cluster_tol))
                 .map(|w| w.im.abs())
                 .fold(0.0, f64::max);
-            let reach = (h + window_slack(a, b, o.cluster_tol)).hypot(im_max) * (1.0 + 1e-9);
+            let reach = window_reach(a, b, o.cluster_tol, im_max) * (1.0 + 1e-9);
             let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
             match last {
                 None => Wanted::strict(1),
@@ -1527,6 +1556,10 @@ fn iterate_qep(
         max_restarts: o.max_restarts,
         hermitian: false,
         real_start: false,
+        // a small block that stalls is repeated in the whole space (solve_modes): FCC 3x3x2
+        // at zeta 1e-6, rK 0, rD 0.1, Q 2, target 0.5, `--general` spent 35 s on 300 fruitless
+        // restarts before the whole space solved it in 2.5 s
+        give_up_stalled: o.stall_fallback && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY),
         ..Default::default()
     };
     let dm: Vec<f64> = mat.mass.clone();
@@ -2105,6 +2138,7 @@ fn solve_proportional(
         max_restarts: o.max_restarts,
         hermitian: true,
         real_start: true,
+        give_up_stalled: o.stall_fallback && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY),
         // the iteration's vectors live on the active DOFs; the deflated rigid-body modes stay
         // in that space as zeros of the operator (their Ritz values are no genuine ones,
         // below). Counting them out of it would make the space "whole" too early, where a
@@ -2210,7 +2244,7 @@ fn solve_proportional(
                     .filter(|w| in_window(**w, a, bw, o.cluster_tol))
                     .map(|w| w.im.abs())
                     .fold(0.0, f64::max);
-                (0.5 * (bw - a) + window_slack(a, bw, o.cluster_tol)).hypot(im_max)
+                window_reach(a, bw, o.cluster_tol, im_max)
             }
             None => {
                 let mut d: Vec<f64> = roots.iter().map(|w| (w - centre_c).norm()).collect();

@@ -189,7 +189,14 @@ pub struct KrylovOptions {
     /// Largest block the iteration may grow to when it stagnates (see
     /// [`block_krylov_schur`]); at most `block` means the block is fixed.
     pub max_block: usize,
+    /// The caller has a cheaper way out (a small problem it repeats in the whole space): give
+    /// up after [`GIVE_UP_RESTARTS`] restarts without a new converged wanted value once the
+    /// block cannot grow, instead of spending all `max_restarts`.
+    pub give_up_stalled: bool,
 }
+
+/// Restarts without progress after which an iteration with `give_up_stalled` ends.
+pub const GIVE_UP_RESTARTS: usize = 3 * STALL_RESTARTS;
 
 /// Restarts without a new converged wanted value after which the block grows (when
 /// `max_block` allows).
@@ -207,6 +214,7 @@ impl Default for KrylovOptions {
             seed: 0x5eed_1234_abcd_0001,
             rank: None,
             max_block: 0,
+            give_up_stalled: false,
         }
     }
 }
@@ -866,11 +874,22 @@ pub fn block_krylov_schur(
             // a check between blocks: the subspace is not full yet
             continue;
         }
-        if restart >= opts.max_restarts {
+        let stalled = opts.give_up_stalled
+            && restart - last_progress >= GIVE_UP_RESTARTS
+            && (b >= opts.max_block || nv >= space);
+        if restart >= opts.max_restarts || stalled {
             return Err(Error::Numerical(format!(
                 "shift-invert iteration did not converge in {} restarts ({} of {} wanted Ritz \
-                 values converged, tolerance {:e}); raise --max-restarts, --max-dim or --tol",
-                restart, converged, want, opts.tol
+                 values converged, tolerance {:e}{}); raise --max-restarts, --max-dim or --tol",
+                restart,
+                converged,
+                want,
+                opts.tol,
+                if stalled {
+                    ", none new in the last restarts"
+                } else {
+                    ""
+                }
             )));
         }
         restart += 1;
