@@ -742,3 +742,29 @@ fn critically_damped_pairs_on_the_general_path_stay_in_a_window_from_zero() {
         48,
     );
 }
+
+/// A wanted set of more than half the space goes to the whole space at once on a small block
+/// (session 9). FCC 2x2x3 at zeta 0.3, rK 0, rD 0.1, window 0:0.2 holds 294 roots, most of
+/// them purely imaginary overdamped ones: the restarted iteration re-expanded its subspace
+/// for 4.2 s (FCC 3x3x4, the same law and window: more than 300 s) before the whole space
+/// solved it; now it hands over as soon as the set is that wide (2.1 s; 3x3x4: 32 s).
+#[test]
+fn a_wanted_set_of_half_the_space_goes_to_the_whole_space_at_once() {
+    let case = Case::new(Lattice::fcc(), [2, 2, 3], (0.3, 0.0, 0.1, 0.4), 0.1).window(0.0, 0.2);
+    let (m, _, mat) = periodic_block(&case.lattice, case.cells, case.law);
+    let opts = ModeOptions {
+        window: case.window,
+        proportional: m.law.proportional_factor(),
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    assert!(
+        sol.messages
+            .iter()
+            .any(|m| m.contains("too wide a set") && m.contains("whole space")),
+        "{:?}",
+        sol.messages
+    );
+    assert_complete(&case, 294);
+}

@@ -191,7 +191,8 @@ pub struct KrylovOptions {
     pub max_block: usize,
     /// The caller has a cheaper way out (a small problem it repeats in the whole space): give
     /// up after [`GIVE_UP_RESTARTS`] restarts without a new converged wanted value once the
-    /// block cannot grow, instead of spending all `max_restarts`.
+    /// block cannot grow, instead of spending all `max_restarts`, or as soon as more than
+    /// half the space is wanted.
     pub give_up_stalled: bool,
 }
 
@@ -778,6 +779,15 @@ pub fn block_krylov_schur(
         prof[2] += tp.elapsed().as_secs_f64();
         let wanted = required(&sorted);
         let want = wanted.count.max(1);
+        if opts.give_up_stalled && cap < space && 2 * want > space {
+            // half the space or more is wanted: restarts only keep re-expanding it (FCC
+            // 3x3x4 at zeta 0.3, rK 0, rD 0.1, window 0:0.2 wanted 874 of 1296 after 50
+            // restarts and had not finished in 300 s); the caller's whole space is cheaper
+            return Err(Error::Numerical(format!(
+                "shift-invert iteration did not converge: {want} of the {space} Ritz values \
+                 are wanted, too wide a set for a restarted iteration"
+            )));
+        }
         let worst = res[..want.min(k)].iter().copied().fold(0.0, f64::max);
         near = worst <= PEEK_NEAR * opts.tol;
         let mut converged = res.iter().take_while(|&&r| r <= opts.tol).count();
