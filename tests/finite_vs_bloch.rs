@@ -768,3 +768,22 @@ fn a_wanted_set_of_half_the_space_goes_to_the_whole_space_at_once() {
     );
     assert_complete(&case, 294);
 }
+
+/// A block too large for the automatic whole-space retry says what the whole space would
+/// cost when its restarted iteration fails (session 9): FCC 4^3 at zeta 0.3, rK 0.01, rD 3,
+/// target 0.1 converges none of its 26 wanted roots in 300 restarts, and `--max-dim 3072`
+/// solves it completely in 64 s. (Two restarts here, for the test's time.)
+#[test]
+fn a_failed_iteration_names_the_whole_space_it_could_use() {
+    let (m, _, mat) = periodic_block(&Lattice::fcc(), [4, 4, 4], (0.3, 0.01, 3.0, 0.4));
+    let opts = ModeOptions {
+        target: 0.1,
+        max_restarts: 2,
+        proportional: m.law.proportional_factor(),
+        max_cluster: 48,
+        ..Default::default()
+    };
+    let err = solve_modes(&mat, &opts, |_| {}).unwrap_err().to_string();
+    assert!(err.contains("did not converge in 2 restarts"), "{err}");
+    assert!(err.contains("--max-dim 3072"), "{err}");
+}

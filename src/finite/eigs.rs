@@ -567,6 +567,20 @@ pub fn solve_modes(
             );
             solve_whole_space(mat, o, Vec::new(), m, &mut log)?
         }
+        // a block too large for the automatic whole-space retry may still afford it: say
+        // what it costs (FCC 4^3 at zeta 0.3, rK 0.01, rD 3, target 0.1: 0 of 26 converged
+        // after 300 restarts, and `--max-dim 3072` solves it completely in 64 s)
+        Err(Error::Numerical(e))
+            if e.contains("did not converge") && o.max_dim.is_none_or(|d| d < 2 * mat.n) =>
+        {
+            let dim = 2 * mat.n;
+            let gb = (dim * dim * 16) as f64 / 1e9;
+            return Err(Error::Numerical(format!(
+                "{e}. The whole Krylov space of this block, where the Rayleigh-Ritz step is \
+                 exact, is --max-dim {dim} (its basis about {gb:.2} GB, and a dense \
+                 eigenproblem of that size)"
+            )));
+        }
         r => r?,
     };
     // simple zeros (K U = 0 with D U != 0: rK = 0 leaves the rotations without stiffness)
