@@ -787,3 +787,24 @@ fn a_failed_iteration_names_the_whole_space_it_could_use() {
     assert!(err.contains("did not converge in 2 restarts"), "{err}");
     assert!(err.contains("--max-dim 3072"), "{err}");
 }
+
+/// The whole null space of K leaves the linearisation at kt = 0, not only its coordinate
+/// directions (session 9). With normal springs only, simple cubic blocks have sliding lines
+/// (K U = 0 for a whole line of spheres sliding along its own axis past its neighbours) and
+/// BCC blocks zone-edge shear modes, each a simple zero 1e-6 from its decay root at zeta 1e-6:
+/// nearly defective pairs that scattered by 1e-10. SC 2x4x3 at zeta 1e-6, rK 0, rD 0.1,
+/// target 0.1: 137 of 196 roots missing, 8.3e-3 off; BCC 2x2x2 at rD 3, Q 0.1, target 0.5,
+/// nev 16 (scan seed 903): 57 of 69 missing before this session, 4 after the structural
+/// mechanism fix. With the null space of K found on the DOFs K touches (the zero cluster of
+/// (K, M)) and removed with the structural ones, both are complete.
+#[test]
+fn the_null_space_of_k_leaves_the_linearisation_with_the_structural_zeros() {
+    assert_complete(
+        &Case::new(Lattice::sc(), [2, 4, 3], (1e-6, 0.0, 0.1, 0.4), 0.1),
+        196,
+    );
+    assert_complete(
+        &Case::new(Lattice::bcc(), [2, 2, 2], (1e-6, 0.0, 3.0, 0.1), 0.5).nev(16),
+        69,
+    );
+}

@@ -1080,17 +1080,30 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // round keeps the reduced pencil (BCC 3x1x2 at zeta 1e-6, rK 0, rD 0.1, target 0.1: in
     // the full linearisation the 33 structural zeros, 1e-6 from their decay roots, came back
     // scattered by 1e-10 and the decay roots 1e-3 off)
+    // null vectors of K beyond the structural DOFs (simple cubic's sliding lines, the BCC
+    // zone-edge shear at kt = 0): simple zeros 1e-6 from their decay roots at zeta 1e-6,
+    // nearly defective pairs in the linearisation unless removed with the structural ones
+    let extra = if structural.is_empty() {
+        Vec::new()
+    } else {
+        stiffness_null(mat, o, log)?
+    };
     let reduced = |null: &[Vec<f64>]| -> (Vec<Vec<f64>>, Removed<'_>) {
-        match fit_reduced(mat, null, &structural, &isolated) {
-            Some(clean) => (
-                clean,
-                Removed {
-                    simple: &structural,
-                    isolated: &isolated,
-                },
-            ),
-            None => (null.to_vec(), Removed::default()),
+        let with_extra = Removed {
+            simple: &structural,
+            isolated: &isolated,
+            extra: &extra,
+        };
+        let without = Removed {
+            extra: &[],
+            ..with_extra
+        };
+        for removed in [with_extra, without] {
+            if let Some(clean) = fit_reduced(mat, null, &removed) {
+                return (clean, removed);
+            }
         }
+        (null.to_vec(), Removed::default())
     };
     // one Krylov round on this factorisation with `null` deflated
     let round = |o: &ModeOptions,
@@ -1223,20 +1236,46 @@ fn solution(r: Round, shift: C64, factorization: f64, messages: Vec<String>) -> 
 }
 
 /// The roots w = 0 that the deflated null vector `t` stands for: two (a defective double
-/// root, [t; 0] and [0; t] in the linearisation), or one where it lives on the removed
-/// structural DOFs alone (the reduced pencil holds only [t; 0]; the other zero is among the
-/// structural DOFs' exact ones).
-fn null_roots(t: &[f64], structural: &[usize]) -> usize {
-    let mut on = vec![false; t.len()];
-    for &i in structural {
-        on[i] = true;
+/// root, [t; 0] and [0; t] in the linearisation), or one where it lies in the null space of
+/// K that the reduced pencil removes (its structural DOFs and `extra` vectors: the pencil
+/// holds only [t; 0], and the other zero is among the removed ones).
+fn null_roots(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> usize {
+    if removed.simple.is_empty() && removed.extra.is_empty() {
+        return 2;
     }
-    let alone = !structural.is_empty() && t.iter().zip(&on).all(|(&a, &s)| s || a == 0.0);
-    if alone {
+    if off_null_of_k(t, removed, mass) <= 1e-10 * m_norm(t, mass) {
         1
     } else {
         2
     }
+}
+
+fn m_norm(t: &[f64], mass: &[f64]) -> f64 {
+    t.iter()
+        .zip(mass)
+        .map(|(a, m)| a * a * m)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// `t` less its M-orthogonal projection onto span(structural unit vectors, `extra`).
+fn off_span(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> Vec<f64> {
+    let mut r = t.to_vec();
+    for &i in removed.simple {
+        r[i] = 0.0;
+    }
+    for z in removed.extra {
+        let c: f64 = (0..t.len()).map(|i| z[i] * mass[i] * t[i]).sum();
+        for (x, &a) in r.iter_mut().zip(z.iter()) {
+            *x -= c * a;
+        }
+    }
+    r
+}
+
+/// M-norm of [`off_span`].
+fn off_null_of_k(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> f64 {
+    m_norm(&off_span(t, removed, mass), mass)
 }
 
 /// Whether some structural DOF (K e_i = 0) is damped so lightly that its simple zero and its
@@ -1252,26 +1291,40 @@ fn light_structural(mat: &Matrices, structural: &[usize]) -> bool {
         .any(|&i| mat.diagonal_entry(&mat.d, i) / mat.mass[i] < 1e-4 * scale)
 }
 
-/// One pivot DOF per vector of the M-orthonormal `vecs` (supported on `dofs`): Gaussian
-/// elimination with partial pivoting on their M^(1/2)-scaled entries, so the submatrix at the
-/// pivots is nonsingular and the unit vectors of the other DOFs, projected M-orthogonally off
-/// `vecs`, span the complement of `vecs` in the span of all of them.
-fn elimination_pivots(vecs: &[&Vec<f64>], dofs: &[usize], mass: &[f64]) -> Vec<usize> {
-    let mut w: Vec<Vec<f64>> = vecs
-        .iter()
-        .map(|t| dofs.iter().map(|&i| t[i] * mass[i].sqrt()).collect())
-        .collect();
-    let mut used = vec![false; dofs.len()];
+/// One pivot per vector of the M-orthonormal `vecs` (inside the null space of K that
+/// `removed` spans) among that space's basis: the structural unit vectors (indices below
+/// `removed.simple.len()`) and then the `extra` vectors. Gaussian elimination with partial
+/// pivoting on the vectors' coordinates in that (M-orthonormal) basis, so the coordinates at
+/// the pivots form a nonsingular matrix and the other basis vectors, projected M-orthogonally
+/// off `vecs`, span the complement of `vecs` in the null space of K.
+fn elimination_pivots(vecs: &[&Vec<f64>], removed: &Removed<'_>, mass: &[f64]) -> Vec<usize> {
+    let coords = |t: &Vec<f64>| -> Vec<f64> {
+        removed
+            .simple
+            .iter()
+            .map(|&i| t[i] * mass[i].sqrt())
+            .chain(removed.extra.iter().map(|z| {
+                z.iter()
+                    .zip(t)
+                    .zip(mass)
+                    .map(|((a, b), m)| a * b * m)
+                    .sum::<f64>()
+            }))
+            .collect()
+    };
+    let mut w: Vec<Vec<f64>> = vecs.iter().map(|t| coords(t)).collect();
+    let size = removed.simple.len() + removed.extra.len();
+    let mut used = vec![false; size];
     let mut pivots = Vec::with_capacity(vecs.len());
     for j in 0..w.len() {
-        let Some(p) = (0..dofs.len())
+        let Some(p) = (0..size)
             .filter(|&r| !used[r])
             .max_by(|&a, &b| w[j][a].abs().total_cmp(&w[j][b].abs()))
         else {
             break;
         };
         used[p] = true;
-        pivots.push(dofs[p]);
+        pivots.push(p);
         let (head, tail) = w.split_at_mut(j + 1);
         let col = &head[j];
         for other in tail {
@@ -1287,53 +1340,44 @@ fn elimination_pivots(vecs: &[&Vec<f64>], dofs: &[usize], mass: &[f64]) -> Vec<u
 }
 
 /// The null vectors `null` made fit for the reduced linearisation of [`iterate_qep`], which
-/// drops the structural DOFs' velocities and the isolated DOFs: each must vanish on the
-/// isolated DOFs and either vanish on the structural ones or live on them alone. Rounding
-/// below 1e-10 of a vector's M-norm on the side where it should vanish is cleared (the
-/// mechanisms come from an iteration), and the set is M-orthonormalised again. None where a
-/// vector mixes both sides (free blocks' rigid rotations): that round keeps the full
-/// linearisation.
-fn fit_reduced(
-    mat: &Matrices,
-    null: &[Vec<f64>],
-    structural: &[usize],
-    isolated: &[usize],
-) -> Option<Vec<Vec<f64>>> {
-    let mut side = vec![0u8; mat.n];
-    for &i in structural {
-        side[i] = 1;
-    }
-    for &i in isolated {
-        side[i] = 2;
-    }
-    let part = |t: &[f64], which: u8| -> f64 {
-        (0..mat.n)
-            .filter(|&i| side[i] == which)
-            .map(|i| t[i] * t[i] * mat.mass[i])
-            .sum::<f64>()
-            .sqrt()
-    };
+/// drops the isolated DOFs and the velocities along the null space of K (`removed`): each
+/// must vanish on the isolated DOFs and either lie in that null space or, where it is only
+/// the structural DOFs' span, vanish on them. Rounding below 1e-10 of a vector's M-norm on
+/// the side where it should vanish is cleared (the mechanisms come from an iteration), and
+/// the set is M-orthonormalised again. None where a vector fits neither (without the
+/// `extra` null vectors: free blocks' rigid rotations, which mix both sides): that round
+/// keeps the full linearisation.
+fn fit_reduced(mat: &Matrices, null: &[Vec<f64>], removed: &Removed<'_>) -> Option<Vec<Vec<f64>>> {
+    let mass = &mat.mass;
     let mut out: Vec<Vec<f64>> = Vec::with_capacity(null.len());
     let mut cleaned = false;
     for t in null {
-        let total = (0..mat.n)
-            .map(|i| t[i] * t[i] * mat.mass[i])
-            .sum::<f64>()
-            .sqrt();
-        let small = 1e-10 * total;
-        if part(t, 2) > small {
+        let small = 1e-10 * m_norm(t, mass);
+        let on = |dofs: &[usize]| -> f64 {
+            dofs.iter()
+                .map(|&i| t[i] * t[i] * mass[i])
+                .sum::<f64>()
+                .sqrt()
+        };
+        if on(removed.isolated) > small {
             return None;
         }
-        let keep = if part(t, 1) <= small {
-            0
-        } else if part(t, 0) <= small {
-            1
+        let off = off_span(t, removed, mass);
+        let mut v: Vec<f64> = if m_norm(&off, mass) <= small {
+            // inside the null space of K: its projection there
+            t.iter().zip(&off).map(|(a, b)| a - b).collect()
+        } else if removed.extra.is_empty() && on(removed.simple) <= small {
+            let mut v = t.clone();
+            for &i in removed.simple {
+                v[i] = 0.0;
+            }
+            v
         } else {
             return None;
         };
-        let v: Vec<f64> = (0..mat.n)
-            .map(|i| if side[i] == keep { t[i] } else { 0.0 })
-            .collect();
+        for &i in removed.isolated {
+            v[i] = 0.0;
+        }
         if v != *t {
             if !mat.is_null_vector(&v) {
                 return None;
@@ -1398,6 +1442,63 @@ struct Round {
     restarts: usize,
     block: usize,
     max_dim: usize,
+}
+
+/// An M-orthonormal basis of the null space of K on the DOFs that K touches (zero on the
+/// structural and isolated ones; the rigid translations among them): the zero cluster of the
+/// real symmetric pencil (K, M), whose zero eigenvalue is semisimple, by the proportional
+/// path's Lanczos, which removes the DOFs K does not touch exactly. With the structural unit
+/// vectors it spans null(K). Each vector is checked in factor form.
+fn stiffness_null(
+    mat: &Matrices,
+    o: &ModeOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<Vec<Vec<f64>>> {
+    let law = mat.law;
+    let stiff = Matrices {
+        d: vec![0.0; mat.d.len()],
+        law: crate::model::ContactLaw {
+            dn: 0.0,
+            dt: 0.0,
+            ..law
+        },
+        ..mat.clone()
+    };
+    let off: Vec<usize> = stiff.isolated_dofs();
+    let mut nev = 2 * mat.rigid_modes().len() + 8;
+    let sol = loop {
+        let so = ModeOptions {
+            target: 0.0,
+            window: None,
+            nev: nev.min(2 * mat.n),
+            proportional: Some(0.0),
+            general: false,
+            dense: false,
+            ..o.clone()
+        };
+        let sol = solve_proportional(&stiff, &so, 0.0, &mut |m: &str| {
+            log(&format!("(null space of K) {m}"))
+        })?;
+        if nev >= 2 * mat.n || sol.modes.iter().any(|m| m.omega.norm() > ZERO_ROOT_TOL) {
+            break sol;
+        }
+        nev *= 2;
+    };
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
+        let v: Vec<f64> = m
+            .vector
+            .iter()
+            .flat_map(|b| b.iter().map(|c| c.re))
+            .collect();
+        if off.iter().any(|&i| v[i] != 0.0) || !stiff.is_null_vector(&v) {
+            continue;
+        }
+        if let Some(v) = mat.m_orthonormalized(v, &out, 1e-6) {
+            out.push(v);
+        }
+    }
+    Ok(out)
 }
 
 /// The null vectors of K and D beyond `rigid` (M-orthonormal, M-orthogonal to `rigid`): the
@@ -1493,10 +1594,12 @@ fn iterate_qep(
     let whole_space =
         o.max_dim.is_some_and(|d| d >= 2 * n) && !light_structural(mat, removed.simple);
     let structural = if whole_space { &[][..] } else { removed.simple };
+    let extra = if whole_space { &[][..] } else { removed.extra };
     let isolated = removed.isolated;
     let removed = Removed {
         simple: structural,
         isolated,
+        extra,
     };
     // DOFs that K does not touch (rotations at kt = 0) carry exact simple roots w = 0, one
     // each; the linearisation is reduced to [u; v_a] with v = lambda u kept on the other
@@ -1519,16 +1622,26 @@ fn iterate_qep(
     let dim = nu + na;
     if dim < 2 * n {
         log(&format!(
-            "{} DOFs without stiffness (zero columns of K) and {} without stiffness or damping: \
-             {} exact roots w = 0, removed from the linearisation (size {dim} instead of {})",
+            "{} DOFs without stiffness (zero columns of K){} and {} without stiffness or \
+             damping: {} exact roots w = 0, removed from the linearisation (size {} instead of \
+             {})",
             structural.len(),
+            if extra.is_empty() {
+                String::new()
+            } else {
+                format!(" and {} more null vectors of K on the others", extra.len())
+            },
             isolated.len(),
-            structural.len() + 2 * isolated.len(),
+            structural.len() + extra.len() + 2 * isolated.len(),
+            dim - extra.len(),
             2 * n
         ));
     }
-    let singles = structural.len() + 2 * isolated.len();
-    let null_zeros: usize = null.iter().map(|t| null_roots(t, structural)).sum();
+    let singles = structural.len() + extra.len() + 2 * isolated.len();
+    let null_zeros: usize = null
+        .iter()
+        .map(|t| null_roots(t, &removed, &mat.mass))
+        .sum();
     // target 0: the rigid translations (K U = D U = 0) are exact double roots w = 0 with one
     // vector each, defective in the linearisation; their Jordan blocks near the shift keep the
     // Krylov iteration from converging. Their span [t; 0], [0; t] is an invariant subspace of
@@ -1574,6 +1687,8 @@ fn iterate_qep(
         // at zeta 1e-6, rK 0, rD 0.1, Q 2, target 0.5, `--general` spent 35 s on 300 fruitless
         // restarts before the whole space solved it in 2.5 s
         give_up_stalled: o.stall_fallback && whole_space_allowed(mat, o, WHOLE_SPACE_RETRY),
+        // (0, z) for z in the null space of K is in the operator's kernel
+        rank: (!extra.is_empty()).then(|| dim - extra.len()),
         ..Default::default()
     };
     let dm: Vec<f64> = mat.mass.clone();
@@ -1602,8 +1717,24 @@ fn iterate_qep(
             .par_col_iter_mut()
             .enumerate()
             .for_each(|(j, mut col)| {
-                for (a, &i) in act.iter().enumerate() {
-                    col[i] += v[(a, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                if extra.is_empty() {
+                    for (a, &i) in act.iter().enumerate() {
+                        col[i] += v[(a, j)] * dm[i] + sc * u[(i, j)] * dm[i];
+                    }
+                } else {
+                    // P^T (M v + D u) + s M u, P^T = I - M Z Z^T off the null space Z of K
+                    for (a, &i) in act.iter().enumerate() {
+                        col[i] += v[(a, j)] * dm[i];
+                    }
+                    for z in extra {
+                        let c: c64 = act.iter().map(|&i| col[i] * z[i]).sum();
+                        for &i in &act {
+                            col[i] -= c * (dm[i] * z[i]);
+                        }
+                    }
+                    for &i in &act {
+                        col[i] += sc * u[(i, j)] * dm[i];
+                    }
                 }
                 for &i in structural {
                     col[i] = sc * u[(i, j)] * dm[i];
@@ -1623,6 +1754,17 @@ fn iterate_qep(
                 }
                 for (a, &i) in act.iter().enumerate() {
                     col[nu + a] = u[(i, j)] - sc * rhs[(i, j)];
+                }
+                // v = lambda P u stays M-orthogonal to the null space of K
+                for z in extra {
+                    let c: c64 = act
+                        .iter()
+                        .enumerate()
+                        .map(|(a, &i)| col[nu + a] * (z[i] * dm[i]))
+                        .sum();
+                    for (a, &i) in act.iter().enumerate() {
+                        col[nu + a] -= c * z[i];
+                    }
                 }
                 // stay in the complement of the deflated null space (rounding drift); the
                 // caller reduces only where these vectors vanish on the removed DOFs
@@ -1781,6 +1923,10 @@ struct Removed<'a> {
     simple: &'a [usize],
     /// Neither K nor D touches them: a double root w = 0 each (rotations at kt = dt = 0).
     isolated: &'a [usize],
+    /// The null space of K on the other DOFs (M-orthonormal, zero on `simple` and
+    /// `isolated`): with `simple` it spans null(K), one simple root w = 0 per vector less
+    /// those that D annihilates too (see [`stiffness_null`]).
+    extra: &'a [Vec<f64>],
 }
 
 /// The reported modes: the selection among the Ritz roots `ws` (root i has vector
@@ -1818,13 +1964,13 @@ fn finish_modes(
     let ni = nd + 2 * removed.isolated.len();
     let alone: Vec<&Vec<f64>> = null
         .iter()
-        .filter(|t| null_roots(t, removed.simple) == 1)
+        .filter(|t| null_roots(t, &removed, &mat.mass) == 1)
         .collect();
-    let pivots = elimination_pivots(&alone, removed.simple, &mat.mass);
-    let simple: Vec<usize> = removed
-        .simple
-        .iter()
-        .copied()
+    let pivots = elimination_pivots(&alone, &removed, &mat.mass);
+    // the null space of K less one basis vector per pivot: structural unit vectors (index
+    // below s) and `extra` vectors
+    let s_len = removed.simple.len();
+    let simple: Vec<usize> = (0..s_len + removed.extra.len())
         .filter(|i| !pivots.contains(i))
         .collect();
     let zero_vector = |i: usize| -> Vec<C64> {
@@ -1833,17 +1979,28 @@ fn finish_modes(
         } else if i < ni {
             unit(removed.isolated[(i - nd) / 2])
         } else {
-            let d = simple[i - ni];
-            let mut e = unit(d);
+            let c = simple[i - ni];
+            let mut e: Vec<f64> = if c < s_len {
+                let mut e = vec![0.0; mat.n];
+                e[removed.simple[c]] = 1.0;
+                e
+            } else {
+                removed.extra[c - s_len].clone()
+            };
             for t in &alone {
-                let c = t[d] * mat.mass[d];
-                if c != 0.0 {
+                let d: f64 = if c < s_len {
+                    let k = removed.simple[c];
+                    t[k] * mat.mass[k]
+                } else {
+                    (0..mat.n).map(|k| t[k] * mat.mass[k] * e[k]).sum()
+                };
+                if d != 0.0 {
                     for (x, &a) in e.iter_mut().zip(t.iter()) {
-                        *x -= C64::new(c * a, 0.0);
+                        *x -= d * a;
                     }
                 }
             }
-            e
+            to_complex(&e)
         }
     };
     let nz = ni + simple.len();
@@ -2369,6 +2526,7 @@ fn solve_proportional(
         Removed {
             simple: &[],
             isolated,
+            extra: &[],
         },
         &label,
         at_zero,
