@@ -88,6 +88,11 @@ pub struct ModeOptions {
     /// `max_restarts`. True by default; false keeps every restart (for tests of the
     /// restarted iteration itself).
     pub stall_fallback: bool,
+    /// Leave the exact zeros of the DOFs removed from the iteration (structural, isolated)
+    /// out of the returned modes (they are still counted as found). For the internal null
+    /// space solves, which need only the others: FCC 6^3 at rK 0 would otherwise return its
+    /// 5,184 free-rotation zeros with a vector each (430 MB).
+    pub omit_removed_zeros: bool,
 }
 
 /// Which sparse LU factorises Q(s) (or K - sigma M).
@@ -156,6 +161,7 @@ impl Default for ModeOptions {
             max_cluster: 16,
             factorization: Factorization::NestedDissection,
             stall_fallback: true,
+            omit_removed_zeros: false,
         }
     }
 }
@@ -1082,8 +1088,12 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     // scattered by 1e-10 and the decay roots 1e-3 off)
     // null vectors of K beyond the structural DOFs (simple cubic's sliding lines, the BCC
     // zone-edge shear at kt = 0): simple zeros 1e-6 from their decay roots at zeta 1e-6,
-    // nearly defective pairs in the linearisation unless removed with the structural ones
-    let extra = if structural.is_empty() {
+    // nearly defective pairs in the linearisation unless removed with the structural ones.
+    // Only under light damping: further apart the pairs are well conditioned, and the solve
+    // would cost time (FCC 6^3 at zeta 0.05, rK 0, target 1: 1.4 s of 18.6). The null
+    // vectors' decay roots are set by the translations' damping as much as the rotations'
+    // (BCC 2x2x2 at zeta 1e-6, rD 3, Q 0.1: 4.8e-5 where the rotations' are 4.8e-4)
+    let extra = if structural.is_empty() || !lightly_damped(mat, 0..n, 1e-3) {
         Vec::new()
     } else {
         stiffness_null(mat, o, log)?
@@ -1282,13 +1292,17 @@ fn off_null_of_k(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> f64 {
 /// decay root, lambda = -d_ii / m_i to first order, lie within 1e-4 of the block's frequency
 /// scale sqrt(max k_jj / m_j) of each other: a nearly defective pair in the full pencil.
 fn light_structural(mat: &Matrices, structural: &[usize]) -> bool {
+    lightly_damped(mat, structural.iter().copied(), 1e-4)
+}
+
+/// Whether some DOF of `dofs` has d_ii / m_i below `rel` times the block's frequency scale
+/// sqrt(max k_jj / m_j).
+fn lightly_damped(mat: &Matrices, mut dofs: impl Iterator<Item = usize>, rel: f64) -> bool {
     let scale = (0..mat.n)
         .map(|j| mat.diagonal_entry(&mat.k, j) / mat.mass[j])
         .fold(0.0, f64::max)
         .sqrt();
-    structural
-        .iter()
-        .any(|&i| mat.diagonal_entry(&mat.d, i) / mat.mass[i] < 1e-4 * scale)
+    dofs.any(|i| mat.diagonal_entry(&mat.d, i) / mat.mass[i] < rel * scale)
 }
 
 /// One pivot per vector of the M-orthonormal `vecs` (inside the null space of K that
@@ -1474,6 +1488,7 @@ fn stiffness_null(
             proportional: Some(0.0),
             general: false,
             dense: false,
+            omit_removed_zeros: true,
             ..o.clone()
         };
         let sol = solve_proportional(&stiff, &so, 0.0, &mut |m: &str| {
@@ -1536,6 +1551,7 @@ fn mechanisms(
             proportional: Some(0.0),
             general: false,
             dense: false,
+            omit_removed_zeros: true,
             ..o.clone()
         };
         let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
@@ -2054,8 +2070,9 @@ fn finish_modes(
         removed_note(messages, log);
     }
     // the exact zeros form cluster 0 (nearest the target 0)
+    let emitted = if o.omit_removed_zeros { nd } else { nz };
     modes.extend(
-        (0..nz)
+        (0..emitted)
             .into_par_iter()
             .map(|i| mode(C64::new(0.0, 0.0), &zero_vector(i), 0))
             .collect::<Vec<_>>(),
