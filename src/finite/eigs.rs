@@ -1479,33 +1479,8 @@ fn stiffness_null(
         ..mat.clone()
     };
     let off: Vec<usize> = stiff.isolated_dofs();
-    let mut nev = 2 * mat.rigid_modes().len() + 8;
-    let sol = loop {
-        let so = ModeOptions {
-            target: 0.0,
-            window: None,
-            nev: nev.min(2 * mat.n),
-            proportional: Some(0.0),
-            general: false,
-            dense: false,
-            omit_removed_zeros: true,
-            ..o.clone()
-        };
-        let sol = solve_proportional(&stiff, &so, 0.0, &mut |m: &str| {
-            log(&format!("(null space of K) {m}"))
-        })?;
-        if nev >= 2 * mat.n || sol.modes.iter().any(|m| m.omega.norm() > ZERO_ROOT_TOL) {
-            break sol;
-        }
-        nev *= 2;
-    };
     let mut out: Vec<Vec<f64>> = Vec::new();
-    for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
-        let v: Vec<f64> = m
-            .vector
-            .iter()
-            .flat_map(|b| b.iter().map(|c| c.re))
-            .collect();
+    for v in zero_cluster(&stiff, o, "null space of K", log)? {
         if off.iter().any(|&i| v[i] != 0.0) || !stiff.is_null_vector(&v) {
             continue;
         }
@@ -1514,6 +1489,49 @@ fn stiffness_null(
         }
     }
     Ok(out)
+}
+
+/// The real vectors of the zero cluster (|w| <= 1e-10) of the real symmetric pencil
+/// (`aux.k`, M) at target 0 by the proportional path, the removed DOFs' exact zeros left out.
+/// The wanted set must reach past the cluster, or the iteration may stop with part of it
+/// (BCC 2x3x2 at zeta 3, rK 2, rD 1, Q 0.1: three H-point counter-rotations of K + D, two
+/// found with nev 2, and the third came back as a root w = 1.8e-7 - 1.1e-7j): more modes are
+/// asked for until a nonzero one is among those returned. `what` prefixes its progress.
+fn zero_cluster(
+    aux: &Matrices,
+    o: &ModeOptions,
+    what: &str,
+    log: &mut dyn FnMut(&str),
+) -> Result<Vec<Vec<f64>>> {
+    let mut nev = 2 * aux.rigid_modes().len() + 8;
+    let sol = loop {
+        let so = ModeOptions {
+            target: 0.0,
+            window: None,
+            nev: nev.min(2 * aux.n),
+            proportional: Some(0.0),
+            general: false,
+            dense: false,
+            omit_removed_zeros: true,
+            ..o.clone()
+        };
+        let sol = solve_proportional(aux, &so, 0.0, &mut |m: &str| log(&format!("({what}) {m}")))?;
+        if nev >= 2 * aux.n || sol.modes.iter().any(|m| m.omega.norm() > ZERO_ROOT_TOL) {
+            break sol;
+        }
+        nev *= 2;
+    };
+    Ok(sol
+        .modes
+        .iter()
+        .filter(|m| m.omega.norm() <= 1e-10)
+        .map(|m| {
+            m.vector
+                .iter()
+                .flat_map(|b| b.iter().map(|c| c.re))
+                .collect()
+        })
+        .collect())
 }
 
 /// The null vectors of K and D beyond `rigid` (M-orthonormal, M-orthogonal to `rigid`): the
@@ -1538,37 +1556,8 @@ fn mechanisms(
         },
         ..mat.clone()
     };
-    // the wanted set must reach past the zero cluster, or the iteration may stop with part of
-    // it (BCC 2x3x2 at zeta 3, rK 2, rD 1, Q 0.1: three H-point counter-rotations, two found
-    // with nev 2, and the third came back as a root w = 1.8e-7 - 1.1e-7j): more until a
-    // nonzero mode is among those returned
-    let mut nev = 2 * mat.rigid_modes().len() + 8;
-    let sol = loop {
-        let so = ModeOptions {
-            target: 0.0,
-            window: None,
-            nev: nev.min(2 * mat.n),
-            proportional: Some(0.0),
-            general: false,
-            dense: false,
-            omit_removed_zeros: true,
-            ..o.clone()
-        };
-        let sol = solve_proportional(&sum, &so, 0.0, &mut |m: &str| {
-            log(&format!("(zero modes of K + D) {m}"))
-        })?;
-        if nev >= 2 * mat.n || sol.modes.iter().any(|m| m.omega.norm() > ZERO_ROOT_TOL) {
-            break sol;
-        }
-        nev *= 2;
-    };
     let mut out: Vec<Vec<f64>> = Vec::new();
-    for m in sol.modes.iter().filter(|m| m.omega.norm() <= 1e-10) {
-        let v: Vec<f64> = m
-            .vector
-            .iter()
-            .flat_map(|b| b.iter().map(|c| c.re))
-            .collect();
+    for v in zero_cluster(&sum, o, "zero modes of K + D", log)? {
         if !mat.is_null_vector(&v) {
             continue;
         }
@@ -1583,8 +1572,9 @@ fn mechanisms(
 }
 
 /// The Krylov iteration of the general path with the null vectors `null` (M-orthonormal
-/// rigid-body modes and mechanisms, described by `label`) deflated and the DOFs of `removed`
-/// taken out of the linearisation (`null` must vanish on them).
+/// rigid-body modes and mechanisms, described by `label`) deflated and the DOFs and null
+/// vectors of K of `removed` taken out of the linearisation (`null` must fit them: see
+/// [`fit_reduced`]).
 #[allow(clippy::too_many_arguments)]
 fn iterate_qep(
     mat: &Matrices,
