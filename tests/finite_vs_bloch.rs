@@ -257,6 +257,19 @@ impl Case {
     fn general(self, general: bool) -> Self {
         Self { general, ..self }
     }
+
+    /// The solver's options for this case on `model`'s contact law.
+    fn options(&self, model: &Model) -> ModeOptions {
+        ModeOptions {
+            target: self.target,
+            nev: self.nev,
+            window: self.window,
+            general: self.general,
+            proportional: model.law.proportional_factor(),
+            max_cluster: 48,
+            ..Default::default()
+        }
+    }
 }
 
 /// Every mode within 1e-10 relative of its Bloch root, with a floor of 1e-14 absolute (about
@@ -305,15 +318,7 @@ fn periodic_block(
 
 fn validate_case(c: &Case) -> (usize, usize) {
     let (m, block, mat) = periodic_block(&c.lattice, c.cells, c.law);
-    let opts = ModeOptions {
-        target: c.target,
-        nev: c.nev,
-        window: c.window,
-        general: c.general,
-        proportional: m.law.proportional_factor(),
-        max_cluster: 48,
-        ..Default::default()
-    };
+    let opts = c.options(&m);
     let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
     let searched = match c.window {
         Some((a, b)) => Searched::Window(a, b),
@@ -752,13 +757,7 @@ fn critically_damped_pairs_on_the_general_path_stay_in_a_window_from_zero() {
 fn a_wanted_set_of_half_the_space_goes_to_the_whole_space_at_once() {
     let case = Case::new(Lattice::fcc(), [2, 2, 3], (0.3, 0.0, 0.1, 0.4), 0.1).window(0.0, 0.2);
     let (m, _, mat) = periodic_block(&case.lattice, case.cells, case.law);
-    let opts = ModeOptions {
-        window: case.window,
-        proportional: m.law.proportional_factor(),
-        max_cluster: 48,
-        ..Default::default()
-    };
-    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let sol = solve_modes(&mat, &case.options(&m), |_| {}).unwrap();
     assert!(
         sol.messages
             .iter()
@@ -775,13 +774,11 @@ fn a_wanted_set_of_half_the_space_goes_to_the_whole_space_at_once() {
 /// solves it completely in 64 s. (Two restarts here, for the test's time.)
 #[test]
 fn a_failed_iteration_names_the_whole_space_it_could_use() {
-    let (m, _, mat) = periodic_block(&Lattice::fcc(), [4, 4, 4], (0.3, 0.01, 3.0, 0.4));
+    let case = Case::new(Lattice::fcc(), [4, 4, 4], (0.3, 0.01, 3.0, 0.4), 0.1);
+    let (m, _, mat) = periodic_block(&case.lattice, case.cells, case.law);
     let opts = ModeOptions {
-        target: 0.1,
         max_restarts: 2,
-        proportional: m.law.proportional_factor(),
-        max_cluster: 48,
-        ..Default::default()
+        ..case.options(&m)
     };
     let err = solve_modes(&mat, &opts, |_| {}).unwrap_err().to_string();
     assert!(err.contains("did not converge in 2 restarts"), "{err}");
