@@ -1513,6 +1513,8 @@ fn zero_cluster(
             general: false,
             dense: false,
             omit_removed_zeros: true,
+            // called directly, without solve_modes' whole-space retry: every restart is kept
+            stall_fallback: false,
             ..o.clone()
         };
         let sol = solve_proportional(aux, &so, 0.0, &mut |m: &str| log(&format!("({what}) {m}")))?;
