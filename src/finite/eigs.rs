@@ -2019,10 +2019,19 @@ fn finish_modes(
         cluster,
     };
     let removed_note = |messages: &mut Vec<String>, log: &mut dyn FnMut(&str)| {
+        let extra = if removed.extra.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", and {} more null vectors of K on the other DOFs (K U = 0: removed too under \
+                 light damping, where each zero lies close to its decay root)",
+                removed.extra.len()
+            )
+        };
         let m = format!(
             "{} DOFs that K does not touch (rotations at kt = 0; {} of them untouched by D \
-             too, double roots) are exact roots w = 0 (K e_i = 0, one unit vector each) among \
-             the wanted modes: reported exactly, and removed from the linearisation",
+             too, double roots) are exact roots w = 0 (K e_i = 0, one unit vector each){extra} \
+             among the wanted modes: reported exactly, and removed from the linearisation",
             removed.simple.len() + removed.isolated.len(),
             removed.isolated.len()
         );
