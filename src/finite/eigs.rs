@@ -1253,13 +1253,14 @@ fn null_roots(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> usize {
     if removed.simple.is_empty() && removed.extra.is_empty() {
         return 2;
     }
-    if off_null_of_k(t, removed, mass) <= 1e-10 * m_norm(t, mass) {
+    if m_norm(&off_span(t, removed, mass), mass) <= 1e-10 * m_norm(t, mass) {
         1
     } else {
         2
     }
 }
 
+/// sqrt(t^T M t) for the diagonal M `mass`.
 fn m_norm(t: &[f64], mass: &[f64]) -> f64 {
     t.iter()
         .zip(mass)
@@ -1281,11 +1282,6 @@ fn off_span(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> Vec<f64> {
         }
     }
     r
-}
-
-/// M-norm of [`off_span`].
-fn off_null_of_k(t: &[f64], removed: &Removed<'_>, mass: &[f64]) -> f64 {
-    m_norm(&off_span(t, removed, mass), mass)
 }
 
 /// Whether some structural DOF (K e_i = 0) is damped so lightly that its simple zero and its
