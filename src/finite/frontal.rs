@@ -304,6 +304,33 @@ fn subtract_lower<T: ComplexField>(
     );
 }
 
+/// Columns of L21 per product of [`subtract_ldl_update`].
+const UPDATE_PANEL: usize = 256;
+
+/// F22 -= L21 D L21^T (lower triangle) for the factored f x a panel `l` = [L11; L21] (D on
+/// L11's diagonal), in column panels of L21 so that the scaled copy W = L21 D stays small:
+/// whole, it was b x a, fresh pages each time (92 MB for a top front of FCC 10^3 periodic).
+fn subtract_ldl_update<T: ComplexField + Copy>(
+    mut f22: MatMut<'_, T>,
+    l: MatRef<'_, T>,
+    a: usize,
+    par: Par,
+) {
+    let b = l.nrows() - a;
+    let mut w = Mat::<T>::zeros(b, UPDATE_PANEL.min(a));
+    for j0 in (0..a).step_by(UPDATE_PANEL) {
+        let jw = UPDATE_PANEL.min(a - j0);
+        let l21 = l.submatrix(a, j0, b, jw);
+        for j in 0..jw {
+            let d = l[(j0 + j, j0 + j)];
+            for r in 0..b {
+                w[(r, j)] = l21[(r, j)] * d;
+            }
+        }
+        subtract_lower(f22.rb_mut(), l21, w.as_ref().subcols(0, jw).transpose(), par);
+    }
+}
+
 /// In-place unpivoted LDL^T of the m x c panel `p` (m >= c; the top c x c block is the
 /// diagonal block, its lower triangle used). Recursive on columns so that the work is in
 /// large matrix products. Fails on a zero or non-finite pivot.
@@ -501,19 +528,18 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
         if a == 0 {
             return Ok((NodeNum::Empty, (b > 0).then_some(f22), 0, false));
         }
-        let lim = T::Real::from_f64_impl(growth);
+        // |L_ij|^2 against the squared bound: no square root per factor entry (NaN fails)
+        let lim2 = T::Real::from_f64_impl(growth * growth);
         let ok = growth > 0.0
             && ldl_panel(p.as_mut(), par).is_ok()
             && (0..a).all(|j| {
                 p.col_as_slice(j)[j + 1..]
                     .iter()
-                    .all(|v| T::abs_impl(v) <= lim)
+                    .all(|v| T::abs2_impl(v) <= lim2)
             });
         let (num, stored, lu) = if ok {
             if b > 0 {
-                // F22 -= L21 D L21^T (lower triangle)
-                let w = Mat::<T>::from_fn(b, a, |r, j| p[(a + r, j)] * p[(j, j)]);
-                subtract_lower(f22.as_mut(), p.as_ref().subrows(a, b), w.transpose(), par);
+                subtract_ldl_update(f22.as_mut(), p.as_ref(), a, par);
             }
             let stored = p.nrows() * a - a * (a - 1) / 2;
             (NodeNum::Ldl { l: p }, stored, false)
