@@ -17,6 +17,7 @@
 //! front, sibling subtrees in parallel.
 
 use crate::finite::assemble::Matrices;
+use crate::finite::pool::{Dense, Pool};
 use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::reborrow::{Reborrow, ReborrowMut};
@@ -221,6 +222,23 @@ impl Ordering {
             .collect()
     }
 
+    /// Entries of the factorisation's working storage at its peak without reuse (factor
+    /// columns so far, live update matrices, a front's scaled panel), walking the tree in
+    /// postorder: the pool's budget, so that reuse never raises the peak.
+    fn peak_working_entries(&self) -> usize {
+        let (mut held, mut peak) = (0usize, 0usize);
+        for nd in &self.nodes {
+            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
+            held += (a + b) * a + b * b;
+            peak = peak.max(held + b * UPDATE_PANEL.min(a));
+            for &c in &nd.children {
+                let bc = 6 * self.nodes[c].bnd.len();
+                held -= bc * bc;
+            }
+        }
+        peak
+    }
+
     /// Predicted factor entries (for reports).
     pub fn factor_entries(&self) -> usize {
         self.nodes
@@ -310,14 +328,16 @@ const UPDATE_PANEL: usize = 256;
 /// F22 -= L21 D L21^T (lower triangle) for the factored f x a panel `l` = [L11; L21] (D on
 /// L11's diagonal), in column panels of L21 so that the scaled copy W = L21 D stays small:
 /// whole, it was b x a, fresh pages each time (92 MB for a top front of FCC 10^3 periodic).
-fn subtract_ldl_update<T: ComplexField + Copy>(
+fn subtract_ldl_update<T: ComplexField + Copy + Send>(
     mut f22: MatMut<'_, T>,
     l: MatRef<'_, T>,
     a: usize,
+    pool: &Pool<T>,
     par: Par,
 ) {
     let b = l.nrows() - a;
-    let mut w = Mat::<T>::zeros(b, UPDATE_PANEL.min(a));
+    let mut wbuf = pool.zeros(b, UPDATE_PANEL.min(a));
+    let mut w = wbuf.as_mut();
     for j0 in (0..a).step_by(UPDATE_PANEL) {
         let jw = UPDATE_PANEL.min(a - j0);
         let l21 = l.submatrix(a, j0, b, jw);
@@ -327,8 +347,9 @@ fn subtract_ldl_update<T: ComplexField + Copy>(
                 w[(r, j)] = l21[(r, j)] * d;
             }
         }
-        subtract_lower(f22.rb_mut(), l21, w.as_ref().subcols(0, jw).transpose(), par);
+        subtract_lower(f22.rb_mut(), l21, w.rb().subcols(0, jw).transpose(), par);
     }
+    pool.recycle(wbuf);
 }
 
 /// In-place unpivoted LDL^T of the m x c panel `p` (m >= c; the top c x c block is the
@@ -404,6 +425,8 @@ struct FactorContext<'a, T> {
     mat: &'a Matrices,
     val: &'a [T],
     growth: f64,
+    /// Storage of consumed update matrices, for the next ones.
+    pool: Pool<T>,
 }
 
 /// The factored fronts of a subtree and its update of the boundary.
@@ -411,7 +434,7 @@ struct SubtreeFactor<T: ComplexField> {
     /// (node, factor) in postorder.
     nums: Vec<(usize, NodeNum<T>)>,
     /// The root's update matrix F22 - L21 D L21^T (lower triangle), None without boundary.
-    update: Option<Mat<T>>,
+    update: Option<Dense<T>>,
     stored: usize,
     lu_fronts: usize,
     /// Nodes whose two child subtrees were factorised in parallel.
@@ -498,7 +521,9 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
         for &v in nd.own.iter().chain(nd.bnd.iter()) {
             loc[v] = usize::MAX;
         }
-        drop(updates);
+        for (_, u) in updates {
+            self.pool.recycle(u);
+        }
         let (num, update, st, lu) = front?;
         nums.push((i, num));
         Ok(SubtreeFactor {
@@ -516,15 +541,15 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
     fn front(
         &self,
         i: usize,
-        updates: &[(usize, Mat<T>)],
+        updates: &[(usize, Dense<T>)],
         loc: &[usize],
         par: Par,
-    ) -> Result<(NodeNum<T>, Option<Mat<T>>, usize, bool), Singular> {
-        let (ord, mat, val, growth) = (self.ord, self.mat, self.val, self.growth);
+    ) -> Result<(NodeNum<T>, Option<Dense<T>>, usize, bool), Singular> {
+        let (ord, mat, val, growth, pool) = (self.ord, self.mat, self.val, self.growth, &self.pool);
         let nd = &ord.nodes[i];
         let a = 6 * nd.own.len();
         let b = 6 * nd.bnd.len();
-        let (mut p, mut f22) = FrontalLu::assemble(ord, i, mat, val, updates, loc);
+        let (mut p, mut f22) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool);
         if a == 0 {
             return Ok((NodeNum::Empty, (b > 0).then_some(f22), 0, false));
         }
@@ -539,13 +564,14 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
             });
         let (num, stored, lu) = if ok {
             if b > 0 {
-                subtract_ldl_update(f22.as_mut(), p.as_ref(), a, par);
+                subtract_ldl_update(f22.as_mut(), p.as_ref(), a, pool, par);
             }
             let stored = p.nrows() * a - a * (a - 1) / 2;
             (NodeNum::Ldl { l: p }, stored, false)
         } else {
             drop(p);
-            let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc);
+            pool.recycle(f22);
+            let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool);
             f22 = f0;
             let f11 = Mat::<T>::from_fn(a, a, |r, c| if r >= c { p0[(r, c)] } else { p0[(c, r)] });
             let lu = f11.partial_piv_lu();
@@ -570,15 +596,19 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         i: usize,
         mat: &Matrices,
         val: &[T],
-        updates: &[(usize, Mat<T>)],
+        updates: &[(usize, Dense<T>)],
         loc: &[usize],
-    ) -> (Mat<T>, Mat<T>) {
+        pool: &Pool<T>,
+    ) -> (Mat<T>, Dense<T>) {
         let nd = &ord.nodes[i];
         let a = 6 * nd.own.len();
         let b = 6 * nd.bnd.len();
         let f = a + b;
+        // the pivot columns become the factor (kept: fresh, exact storage); F22 is consumed
+        // by the parent
+        pool.reserve(f * a);
         let mut p = Mat::<T>::zeros(f, a);
-        let mut f22 = Mat::<T>::zeros(b, b);
+        let mut f22 = pool.zeros(b, b);
         for (lp, &sp) in nd.own.iter().enumerate() {
             for cj in 0..6 {
                 let col = 6 * sp + cj;
@@ -604,11 +634,11 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
                 for cjj in 0..6 {
                     let cj = 6 * kj + cjj;
                     let gj = gj0 + cjj;
-                    let src = u.col_as_slice(cj);
+                    let src = u.col(cj);
                     let (dst, off) = if gj < a {
                         (p.col_as_slice_mut(gj), 0)
                     } else {
-                        (f22.col_as_slice_mut(gj - a), a)
+                        (f22.col_mut(gj - a), a)
                     };
                     // the diagonal 6x6 block: rows from the diagonal down
                     for t in cjj..6 {
@@ -651,6 +681,10 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             mat,
             val,
             growth,
+            pool: Pool::new(
+                ord.peak_working_entries() * std::mem::size_of::<T>(),
+                T::zero_impl(),
+            ),
         };
         let mut slots: Vec<Option<NodeNum<T>>> = (0..ord.nodes.len()).map(|_| None).collect();
         let (mut stored, mut lu_fronts, mut parallel_splits) = (0usize, 0usize, 0usize);

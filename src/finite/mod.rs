@@ -14,6 +14,7 @@ pub use assemble::Matrices;
 pub use block::{Block, Boundary, Contact};
 pub mod eigs;
 pub mod frontal;
+mod pool;
 
 pub use eigs::{
     solve_modes, Factorization, FiniteMode, ModeOptions, ModePath, ModeSolution, Timings,
