@@ -391,35 +391,43 @@ pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
         .collect())
 }
 
+/// Rows per task of [`apply_block`].
+const APPLY_ROWS: usize = 96;
+
 /// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X:
-/// row-parallel over a row-major copy of X, so each stored entry meets all columns at once.
+/// row-parallel over a row-major copy of X, so each stored entry meets all columns at once;
+/// each task's rows are accumulated in a small scratch and written into Y (one tall
+/// temporary less: fresh tall blocks are page faults).
 fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     let n = mat.n;
     let r = x.ncols();
-    let mut xt = vec![c64::new(0.0, 0.0); n * r];
+    let zero = c64::new(0.0, 0.0);
+    let mut xt = vec![zero; n * r];
     xt.par_chunks_mut(r).enumerate().for_each(|(i, row)| {
         for (j, v) in row.iter_mut().enumerate() {
             *v = x[(i, j)];
         }
     });
-    let mut yt = vec![c64::new(0.0, 0.0); n * r];
-    yt.par_chunks_mut(r).enumerate().for_each(|(i, acc)| {
-        for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
-            let a = val[idx];
-            let src = &xt[mat.row_idx[idx] * r..mat.row_idx[idx] * r + r];
-            for (o, s) in acc.iter_mut().zip(src) {
-                o.re += a * s.re;
-                o.im += a * s.im;
-            }
-        }
-    });
     let mut y = Mat::<c64>::zeros(n, r);
     y.as_mut()
-        .par_col_iter_mut()
+        .par_row_chunks_mut(APPLY_ROWS)
         .enumerate()
-        .for_each(|(j, mut col)| {
-            for i in 0..n {
-                col[i] = yt[i * r + j];
+        .for_each(|(t, mut rows)| {
+            let mut acc = vec![zero; r];
+            for k in 0..rows.nrows() {
+                let i = t * APPLY_ROWS + k;
+                acc.fill(zero);
+                for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
+                    let a = val[idx];
+                    let src = &xt[mat.row_idx[idx] * r..mat.row_idx[idx] * r + r];
+                    for (o, s) in acc.iter_mut().zip(src) {
+                        o.re += a * s.re;
+                        o.im += a * s.im;
+                    }
+                }
+                for (j, &v) in acc.iter().enumerate() {
+                    rows[(k, j)] = v;
+                }
             }
         });
     y

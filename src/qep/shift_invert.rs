@@ -360,6 +360,24 @@ fn mul(v: MatRef<'_, c64>, c: MatRef<'_, c64>) -> Mat<c64> {
     out
 }
 
+/// W <- W C for a square C, in place one chunk of rows at a time (a chunk-sized scratch, not
+/// a second tall block: fresh tall blocks are page faults, 2n x 24 = 32 MB per block step
+/// on FCC 12^3).
+fn mul_in_place(w: MatMut<'_, c64>, c: MatRef<'_, c64>) {
+    debug_assert_eq!(c.nrows(), c.ncols());
+    w.par_row_chunks_mut(CHUNK).for_each(|mut chunk| {
+        let old = chunk.to_owned();
+        faer::linalg::matmul::matmul(
+            chunk.as_mut(),
+            faer::Accum::Replace,
+            old.as_ref(),
+            c,
+            c64::new(1.0, 0.0),
+            Par::Seq,
+        );
+    });
+}
+
 /// A restart's new basis in place: V[:, ..z.ncols()] <- V[:, ..k] Z, then the `bb` residual
 /// columns V[:, k..k + bb] move to just behind them. One chunk of rows at a time, so no
 /// second copy of the basis is held (it was, 2n x keep entries, the peak of a large
@@ -459,14 +477,16 @@ fn small_cholesky(g: &Mat<c64>, rcond: f64) -> Option<(Mat<c64>, Mat<c64>)> {
 /// 0.82 s of 1.45 s orthogonalisation went to the QR, 0.27 s with this). None when the block is too ill
 /// conditioned (or dependent) for it; the caller then uses Householder QR. Used for blocks of
 /// at least `CHUNK` rows, where the chunked products run in parallel (below that they are one
-/// sequential chunk and Householder QR is as cheap).
-fn chol_qr2(w: &Mat<c64>, scale: &[f64]) -> Option<(Mat<c64>, Mat<c64>)> {
+/// sequential chunk and Householder QR is as cheap). In place: `w` becomes Q and R is
+/// returned; on None `w` is as it came (up to rounding, where the first pass is undone).
+fn chol_qr2(w: &mut Mat<c64>, scale: &[f64]) -> Option<Mat<c64>> {
     let g = gram(w.as_ref(), w.as_ref());
     let (r1, i1) = small_cholesky(&g, 1e-5)?;
     if (0..w.ncols()).any(|j| r1[(j, j)].re <= 1e-10 * scale[j].max(f64::MIN_POSITIVE)) {
         return None;
     }
-    let q1 = mul(w.as_ref(), i1.as_ref());
+    mul_in_place(w.as_mut(), i1.as_ref());
+    let q1 = &*w;
     let g = gram(q1.as_ref(), q1.as_ref());
     // the first pass must be orthonormal to about 1e-2 for the second to reach eps
     let nb = g.nrows();
@@ -480,13 +500,17 @@ fn chol_qr2(w: &Mat<c64>, scale: &[f64]) -> Option<(Mat<c64>, Mat<c64>)> {
             // negated so that NaN also declines
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(e.norm() <= 1e-2) {
+                mul_in_place(w.as_mut(), r1.as_ref());
                 return None;
             }
         }
     }
-    let (r2, i2) = small_cholesky(&g, 0.5)?;
-    let q = mul(q1.as_ref(), i2.as_ref());
-    Some((q, &r2 * &r1))
+    let Some((r2, i2)) = small_cholesky(&g, 0.5) else {
+        mul_in_place(w.as_mut(), r1.as_ref());
+        return None;
+    };
+    mul_in_place(w.as_mut(), i2.as_ref());
+    Some(&r2 * &r1)
 }
 
 /// Orthonormalises the block `w` (already orthogonal to `v`): w = Q R. Columns that are
@@ -500,9 +524,10 @@ fn orthonormalize(
     real: bool,
 ) -> (Mat<c64>, Mat<c64>) {
     let bb = w.ncols();
+    let mut w = w;
     if w.nrows() >= CHUNK {
-        if let Some(qr) = chol_qr2(&w, scale) {
-            return qr;
+        if let Some(r) = chol_qr2(&mut w, scale) {
+            return (w, r);
         }
     }
     let qr = w.qr();
@@ -513,7 +538,6 @@ fn orthonormalize(
     }
     // column-by-column modified Gram-Schmidt with replacement
     let dim = w.nrows();
-    let mut w = w;
     let mut q = Mat::<c64>::zeros(dim, bb);
     let mut r = Mat::<c64>::zeros(bb, bb);
     for j in 0..bb {
@@ -983,7 +1007,8 @@ mod tests {
         let dim = 3 * CHUNK + 17;
         let w = random_block(dim, 12, &mut rng, false);
         let scale: Vec<f64> = (0..12).map(|j| col_norm(w.as_ref(), j)).collect();
-        let (q, r) = chol_qr2(&w, &scale).expect("well conditioned");
+        let mut q = w.clone();
+        let r = chol_qr2(&mut q, &scale).expect("well conditioned");
         assert!(orth_error(&q) <= 1e-13);
         let back = mul(q.as_ref(), r.as_ref());
         let err = (0..12)
@@ -1007,7 +1032,9 @@ mod tests {
             w[(i, 4)] = w[(i, 1)];
         }
         let scale: Vec<f64> = (0..6).map(|j| col_norm(w.as_ref(), j)).collect();
-        assert!(chol_qr2(&w, &scale).is_none());
+        let mut declined = w.clone();
+        assert!(chol_qr2(&mut declined, &scale).is_none());
+        assert_eq!(declined, w, "declined before changing the block");
         let v = Mat::<c64>::zeros(dim, 0);
         let (q, r) = orthonormalize(v.as_ref(), w, &scale, &mut rng, false);
         assert!(orth_error(&q) <= 1e-12);
