@@ -336,7 +336,7 @@ fn subtract_ldl_update<T: ComplexField + Copy + Send>(
     par: Par,
 ) {
     let b = l.nrows() - a;
-    let mut wbuf = pool.zeros(b, UPDATE_PANEL.min(a));
+    let mut wbuf = pool.scratch(b, UPDATE_PANEL.min(a));
     let mut w = wbuf.as_mut();
     for j0 in (0..a).step_by(UPDATE_PANEL) {
         let jw = UPDATE_PANEL.min(a - j0);
@@ -608,7 +608,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         // by the parent
         pool.reserve(f * a);
         let mut p = Mat::<T>::zeros(f, a);
-        let mut f22 = pool.zeros(b, b);
+        let mut f22 = pool.lower_zeros(b);
         for (lp, &sp) in nd.own.iter().enumerate() {
             for cj in 0..6 {
                 let col = 6 * sp + cj;

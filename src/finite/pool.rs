@@ -108,7 +108,36 @@ impl<T: Copy + Send> Pool<T> {
 
     /// An nrows x ncols matrix of zeros: on the smallest pooled buffer that holds it (and
     /// is at most `FIT` times its size), else on fresh memory.
+    #[cfg(test)]
     pub fn zeros(&self, nrows: usize, ncols: usize) -> Dense<T> {
+        let (mut m, reused) = self.take(nrows, ncols);
+        if reused {
+            m.data.fill(self.zero);
+        }
+        m
+    }
+
+    /// A square matrix whose lower triangle (diagonal included) is zero and whose strict
+    /// upper triangle is unspecified: an update matrix, of which only the lower triangle is
+    /// written and read (half the zeroing of a reused buffer).
+    pub fn lower_zeros(&self, n: usize) -> Dense<T> {
+        let (mut m, reused) = self.take(n, n);
+        if reused {
+            for j in 0..n {
+                m.data[j * n + j..(j + 1) * n].fill(self.zero);
+            }
+        }
+        m
+    }
+
+    /// An nrows x ncols matrix of unspecified values (zeros or a consumed matrix's), for a
+    /// scratch that is written before it is read.
+    pub fn scratch(&self, nrows: usize, ncols: usize) -> Dense<T> {
+        self.take(nrows, ncols).0
+    }
+
+    /// A matrix on a pooled buffer (true) or fresh zeros (false).
+    fn take(&self, nrows: usize, ncols: usize) -> (Dense<T>, bool) {
         let len = nrows
             .checked_mul(ncols)
             .unwrap_or_else(|| panic!("matrix of {nrows} x {ncols} entries overflows usize"));
@@ -131,15 +160,29 @@ impl<T: Copy + Send> Pool<T> {
                 None
             }
         };
-        let data = match reused {
+        match reused {
             Some(mut v) => {
-                v.clear();
+                // keep the old values (every one an initialised T) up to len
+                v.truncate(len);
                 v.resize(len, self.zero);
-                v
+                (
+                    Dense {
+                        data: v,
+                        nrows,
+                        ncols,
+                    },
+                    true,
+                )
             }
-            None => vec![self.zero; len],
-        };
-        Dense { data, nrows, ncols }
+            None => (
+                Dense {
+                    data: vec![self.zero; len],
+                    nrows,
+                    ncols,
+                },
+                false,
+            ),
+        }
     }
 
     /// Takes a matrix's storage back (kept for reuse while the budget allows).
@@ -194,6 +237,27 @@ mod tests {
         let e = pool.zeros(10, 10);
         assert_eq!(accounted(&pool).2, vec![1200]);
         assert_eq!(e.as_ref().nrows() * e.as_ref().ncols(), 100);
+    }
+
+    #[test]
+    fn lower_zeros_clears_the_lower_triangle_of_a_dirty_buffer_and_scratch_keeps_the_shape() {
+        let pool = Pool::new(usize::MAX, 0.0f64);
+        let mut dirty = pool.zeros(5, 5);
+        for j in 0..5 {
+            dirty.col_mut(j).fill(7.0);
+        }
+        pool.recycle(dirty);
+        let m = pool.lower_zeros(4);
+        for j in 0..4 {
+            assert!(m.col(j)[j..].iter().all(|&v| v == 0.0), "column {j}");
+        }
+        assert_eq!(accounted(&pool).2, Vec::<usize>::new());
+        pool.recycle(m);
+        let s = pool.scratch(3, 2);
+        assert_eq!((s.as_ref().nrows(), s.as_ref().ncols()), (3, 2));
+        // a fresh one is zero
+        let f = pool.lower_zeros(6);
+        assert!((0..6).all(|j| f.col(j).iter().all(|&v| v == 0.0)));
     }
 
     #[test]
