@@ -1023,6 +1023,21 @@ mod tests {
     }
 
     #[test]
+    fn chunked_in_place_product_matches_the_product() {
+        let mut rng = Rng(5);
+        let dim = 2 * CHUNK + 333;
+        let w = random_block(dim, 9, &mut rng, false);
+        let c = random_block(9, 9, &mut rng, false);
+        let want = mul(w.as_ref(), c.as_ref());
+        let mut got = w.clone();
+        mul_in_place(got.as_mut(), c.as_ref());
+        let err = (0..9)
+            .map(|j| col_norm((&got - &want).as_ref(), j) / col_norm(want.as_ref(), j))
+            .fold(0.0, f64::max);
+        assert!(err <= 1e-15, "in place against out of place: {err:e}");
+    }
+
+    #[test]
     fn dependent_tall_block_falls_back_and_is_replaced() {
         let mut rng = Rng(11);
         let dim = 2 * CHUNK;
