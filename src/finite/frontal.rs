@@ -569,9 +569,9 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
             let stored = p.nrows() * a - a * (a - 1) / 2;
             (NodeNum::Ldl { l: p }, stored, false)
         } else {
-            // (the second assembly reserves the pivot columns again, which the LU below
-            // keeps as many entries as: the pool's accounting runs high by one front's
-            // columns per fallback, which only makes it free its buffers sooner)
+            // the second assembly reserves the pivot columns again, and the dropped ones
+            // stay reserved (the LU keeps as many entries): the pool's accounting runs high
+            // by one front's columns per fallback, which only makes it free buffers sooner
             drop(p);
             pool.recycle(f22);
             let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool);
