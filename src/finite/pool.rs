@@ -106,17 +106,6 @@ impl<T: Copy + Send> Pool<T> {
         st.held += bytes::<T>(len);
     }
 
-    /// An nrows x ncols matrix of zeros: on the smallest pooled buffer that holds it (and
-    /// is at most `FIT` times its size), else on fresh memory.
-    #[cfg(test)]
-    pub fn zeros(&self, nrows: usize, ncols: usize) -> Dense<T> {
-        let (mut m, reused) = self.take(nrows, ncols);
-        if reused {
-            m.data.fill(self.zero);
-        }
-        m
-    }
-
     /// A square matrix whose lower triangle (diagonal included) is zero and whose strict
     /// upper triangle is unspecified: an update matrix, of which only the lower triangle is
     /// written and read (half the zeroing of a reused buffer).
@@ -136,7 +125,8 @@ impl<T: Copy + Send> Pool<T> {
         self.take(nrows, ncols).0
     }
 
-    /// A matrix on a pooled buffer (true) or fresh zeros (false).
+    /// A matrix on the smallest pooled buffer that holds it and is at most `FIT` times its
+    /// size (true), else on fresh zeros (false).
     fn take(&self, nrows: usize, ncols: usize) -> (Dense<T>, bool) {
         let len = nrows
             .checked_mul(ncols)
@@ -212,11 +202,11 @@ mod tests {
     }
 
     #[test]
-    fn pooled_matrices_are_zero_column_major_and_reuse_storage_best_fit() {
+    fn pooled_matrices_are_column_major_and_reuse_storage_best_fit() {
         let z = c64::new(0.0, 0.0);
         let pool = Pool::new(usize::MAX, z);
-        let mut a = pool.zeros(30, 40);
-        let b = pool.zeros(7, 5);
+        let mut a = pool.scratch(30, 40);
+        let b = pool.scratch(7, 5);
         for j in 0..40 {
             a.col_mut(j)[29] = c64::new(j as f64, -2.0);
         }
@@ -226,15 +216,16 @@ mod tests {
         pool.recycle(a);
         pool.recycle(b);
         assert_eq!(accounted(&pool), (0, 16 * 1235, vec![35, 1200]));
-        // 6 x 5 takes the 35-entry buffer (best fit); 30 x 30 the dirty 1200-entry one, zeroed
-        let c = pool.zeros(6, 5);
-        let d = pool.zeros(30, 30);
-        assert!(d.as_ref().col_iter().all(|c| c.iter().all(|v| *v == z)));
-        assert!(c.as_ref().col_iter().all(|c| c.iter().all(|v| *v == z)));
+        // 6 x 5 takes the 35-entry buffer (best fit); 30 x 30 the dirty 1200-entry one, whose
+        // lower triangle (row 29 was written) comes back zero
+        let c = pool.scratch(6, 5);
+        let d = pool.lower_zeros(30);
+        assert!((0..30).all(|j| d.col(j)[j..].iter().all(|v| *v == z)));
+        assert_eq!((c.as_ref().nrows(), c.as_ref().ncols()), (6, 5));
         assert_eq!(accounted(&pool), (16 * 1235, 0, vec![]));
         // a buffer more than FIT times the request is not used for it
         pool.recycle(d);
-        let e = pool.zeros(10, 10);
+        let e = pool.scratch(10, 10);
         assert_eq!(accounted(&pool).2, vec![1200]);
         assert_eq!(e.as_ref().nrows() * e.as_ref().ncols(), 100);
     }
@@ -242,7 +233,7 @@ mod tests {
     #[test]
     fn lower_zeros_clears_the_lower_triangle_of_a_dirty_buffer_and_scratch_keeps_the_shape() {
         let pool = Pool::new(usize::MAX, 0.0f64);
-        let mut dirty = pool.zeros(5, 5);
+        let mut dirty = pool.scratch(5, 5);
         for j in 0..5 {
             dirty.col_mut(j).fill(7.0);
         }
@@ -265,24 +256,24 @@ mod tests {
         // budget: 1,000 f64 = 8,000 bytes
         let pool = Pool::new(8000, 0.0f64);
         pool.reserve(500);
-        let a = pool.zeros(10, 20);
-        let b = pool.zeros(10, 10);
+        let a = pool.scratch(10, 20);
+        let b = pool.scratch(10, 10);
         pool.recycle(a);
         pool.recycle(b);
         assert_eq!(accounted(&pool), (4000, 2400, vec![100, 200]));
         // 250 more entries: keeping both pooled buffers would exceed the budget, and
         // freeing the smaller one is enough
-        let c = pool.zeros(25, 10);
+        let c = pool.scratch(25, 10);
         assert_eq!(accounted(&pool), (4000 + 2000, 1600, vec![200]));
         pool.reserve(100);
         assert_eq!(accounted(&pool), (6800, 0, vec![]));
         // a buffer coming back is kept while the budget allows
         pool.recycle(c);
         assert_eq!(accounted(&pool), (4800, 2000, vec![250]));
-        let big = pool.zeros(40, 10);
+        let big = pool.scratch(40, 10);
         assert_eq!(accounted(&pool), (4800 + 3200, 0, vec![]));
         pool.recycle(big);
-        let small = pool.zeros(1, 1);
+        let small = pool.scratch(1, 1);
         // the 400-entry buffer is over FIT times one entry: fresh, and over the budget the
         // pooled one is freed to make room
         assert_eq!(accounted(&pool), (4808, 0, vec![]));
