@@ -4,7 +4,9 @@
 //! Times the factorisation (with its CPU seconds, kernel seconds and peak memory: first
 //! touches of fresh pages are kernel time) and solves with 1 and 24 right-hand sides.
 //!
-//!   cargo run --release --example bench_ordering -- periodic 6 [--colamd] [--leaf 24]
+//!   cargo run --release --example bench_ordering -- periodic 6 [--colamd] [--leaf 24] [--solves K]
+//!
+//! `--solves K` repeats the 24-column solve K times and reports the median.
 
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
@@ -76,10 +78,21 @@ fn main() {
     let t = Instant::now();
     lu.solve_in_place(x1.as_mut());
     let ts1 = t.elapsed().as_secs_f64();
-    let mut x24 = rhs(24);
-    let t = Instant::now();
-    lu.solve_in_place(x24.as_mut());
-    let ts24 = t.elapsed().as_secs_f64();
+    let solves: usize = args
+        .iter()
+        .position(|a| a == "--solves")
+        .and_then(|i| args.get(i + 1))
+        .map_or(1, |s| s.parse().expect("--solves K"));
+    let mut times: Vec<f64> = (0..solves.max(1))
+        .map(|_| {
+            let mut x24 = rhs(24);
+            let t = Instant::now();
+            lu.solve_in_place(x24.as_mut());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let ts24 = times[times.len() / 2];
     println!(
         "{bd} N={n} dof={}: nested dissection (leaf {leaf}) + multifrontal: factor {tf:.3} s (CPU {:.2} s, of which kernel {:.2} s; peak {peak:.0} MB; {:.1} M entries, {:.0} GFlop, {} LU fronts), solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s",
         mat.n,

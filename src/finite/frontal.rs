@@ -302,6 +302,46 @@ fn neg_one<T: ComplexField>() -> T {
     -T::one_impl()
 }
 
+/// Rows of a diagonal block in the blocked backward substitution: each block's triangle is
+/// solved in cache, the rows below it by one product.
+const SOLVE_PANEL: usize = 64;
+
+/// Backward substitution with the transpose of the unit lower trapezoid `l` = [L11; L21]
+/// (f x a) on the stacked rows `zx` = [z; x2] (f x r, row-major): z <- L11^-T (z - L21^T x2).
+/// Each panel's product reads its columns of `l` as faer's right operand (contiguous
+/// columns, streamed), on the transposed views of the rows (r x rows, column-major).
+fn unit_lower_transpose_backward<T: ComplexField + Copy>(
+    l: MatRef<'_, T>,
+    zx: &mut [T],
+    r: usize,
+    par: Par,
+) {
+    let (f, a) = (l.nrows(), l.ncols());
+    let mut e = a;
+    while e > 0 {
+        let s = e.saturating_sub(SOLVE_PANEL);
+        if e < f {
+            let (top, below) = zx.split_at_mut(e * r);
+            let c = MatMut::from_column_major_slice_mut(&mut top[s * r..], r, e - s);
+            let x = MatRef::from_column_major_slice(below, r, f - e);
+            faer::linalg::matmul::matmul(
+                c,
+                faer::Accum::Add,
+                x,
+                l.submatrix(e, s, f - e, e - s),
+                neg_one::<T>(),
+                par,
+            );
+        }
+        faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
+            l.submatrix(s, s, e - s, e - s).transpose(),
+            MatMut::from_row_major_slice_mut(&mut zx[s * r..e * r], e - s, r),
+            Par::Seq,
+        );
+        e = s;
+    }
+}
+
 /// The front's update F22 -= L R, lower triangle only (F22 is symmetric).
 fn subtract_lower<T: ComplexField>(
     f22: MatMut<'_, T>,
@@ -746,6 +786,11 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// factorisation does), backward substitution passes the boundary's solution down, and
     /// sibling subtrees run in parallel (coarse tasks, which keep both cores busy and degrade
     /// gracefully when another process holds one; the per-front products run sequentially).
+    /// Backward substitution stacks a front's rows over its boundary's (f x r, row-major) and
+    /// reads the factor as the right operand of faer's products, column by contiguous
+    /// column: on the top fronts of FCC 8^3 that ran 20 % faster than the product with the
+    /// transposed factor as the left operand (the forward products contract over the
+    /// factor's columns and keep it as the left operand).
     pub fn solve_in_place(&self, rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
         let n = self.n;
@@ -768,7 +813,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             let (lo, end) = (nd.lo, nd.start + nd.own.len());
             let sl = &mut w[6 * lo * r..6 * end * r];
             self.forward(root, sl, r, par);
-            self.backward(root, sl, Mat::zeros(0, r), r, par);
+            self.backward(root, sl, Vec::new(), r, par);
         }
         let wr = &w;
         rhs.par_col_iter_mut().enumerate().for_each(|(j, mut col)| {
@@ -806,14 +851,14 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
 
     /// Runs `f` on every child with its slice, siblings in parallel when large (then each
     /// sequential inside; otherwise they inherit `par`).
-    fn for_children<'a, A: Send>(
+    fn for_children<'a, A: Send, R: Send>(
         &self,
         i: usize,
         parts: Vec<&'a mut [T]>,
         args: Vec<A>,
         par: Par,
-        f: &(dyn Fn(usize, &'a mut [T], A, Par) -> Mat<T> + Sync),
-    ) -> Vec<Mat<T>>
+        f: &(dyn Fn(usize, &'a mut [T], A, Par) -> R + Sync),
+    ) -> Vec<R>
     where
         T: Send + Sync,
     {
@@ -911,75 +956,56 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     }
 
     /// Backward substitution of subtree `i` given the solution `x2` at its boundary rows
-    /// (b x r, column-major).
-    fn backward(&self, i: usize, w: &mut [T], x2: Mat<T>, r: usize, par: Par) -> Mat<T> {
+    /// (b x r, row-major).
+    fn backward(&self, i: usize, w: &mut [T], x2: Vec<T>, r: usize, par: Par) {
         let nd = &self.ord.nodes[i];
-        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
         let (parts, own) = self.split_children(i, w, r);
-        let mut z = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
+        // [own rows; boundary solution]
+        let mut zx = Vec::with_capacity((a + b) * r);
+        zx.extend_from_slice(own);
+        zx.extend_from_slice(&x2);
+        drop(x2);
         match &self.nums[i] {
             NodeNum::Empty => {}
-            NodeNum::Ldl { l } => {
-                if b > 0 {
-                    faer::linalg::matmul::matmul(
-                        z.as_mut(),
-                        faer::Accum::Add,
-                        l.as_ref().subrows(a, b).transpose(),
-                        x2.as_ref(),
-                        neg_one::<T>(),
-                        par,
-                    );
-                }
-                faer::linalg::triangular_solve::solve_unit_upper_triangular_in_place(
-                    l.as_ref().subrows(0, a).transpose(),
-                    z.as_mut(),
-                    par,
-                );
-            }
+            NodeNum::Ldl { l } => unit_lower_transpose_backward(l.as_ref(), &mut zx, r, par),
             NodeNum::Lu { x, .. } => {
                 if b > 0 {
+                    let mut z = Mat::<T>::from_fn(a, r, |k, j| zx[k * r + j]);
+                    let x2m = Mat::<T>::from_fn(b, r, |k, j| zx[(a + k) * r + j]);
                     faer::linalg::matmul::matmul(
                         z.as_mut(),
                         faer::Accum::Add,
                         x.as_ref(),
-                        x2.as_ref(),
+                        x2m.as_ref(),
                         neg_one::<T>(),
                         par,
                     );
+                    for k in 0..a {
+                        for j in 0..r {
+                            zx[k * r + j] = z[(k, j)];
+                        }
+                    }
                 }
             }
         }
-        for k in 0..a {
-            for j in 0..r {
-                own[k * r + j] = z[(k, j)];
-            }
-        }
-        let args: Vec<Mat<T>> = nd
+        own.copy_from_slice(&zx[..a * r]);
+        let args: Vec<Vec<T>> = nd
             .children
             .iter()
             .map(|&c| {
                 let m = &self.cmap[c];
-                let mut xc = Mat::<T>::zeros(6 * m.len(), r);
-                for j in 0..r {
-                    let (zc, bc) = (z.col_as_slice(j), x2.col_as_slice(j));
-                    let dst = xc.col_as_slice_mut(j);
-                    for (k, &li) in m.iter().enumerate() {
-                        let src = if li < no {
-                            &zc[6 * li..6 * li + 6]
-                        } else {
-                            &bc[6 * (li - no)..6 * (li - no) + 6]
-                        };
-                        dst[6 * k..6 * k + 6].copy_from_slice(src);
-                    }
+                let mut xc = Vec::with_capacity(6 * m.len() * r);
+                for &li in m {
+                    xc.extend_from_slice(&zx[6 * li * r..6 * (li + 1) * r]);
                 }
                 xc
             })
             .collect();
-        drop(z);
+        drop(zx);
         self.for_children(i, parts, args, par, &|c, p, xc, q| {
             self.backward(c, p, xc, r, q)
         });
-        Mat::new()
     }
 
     /// Stored entries of the factor.
