@@ -94,7 +94,10 @@ fn main() {
     times.sort_by(f64::total_cmp);
     let ts24 = times[times.len() / 2];
     if solves > 1 {
-        println!("24-column solves: fastest {:.4} s, median {ts24:.4} s, of {solves}", times[0]);
+        println!(
+            "24-column solves: fastest {:.4} s, median {ts24:.4} s, of {solves}",
+            times[0]
+        );
     }
     println!(
         "{bd} N={n} dof={}: nested dissection (leaf {leaf}) + multifrontal: factor {tf:.3} s (CPU {:.2} s, of which kernel {:.2} s; peak {peak:.0} MB; {:.1} M entries, {:.0} GFlop, {} LU fronts), solve 1 rhs {ts1:.4} s, 24 rhs {ts24:.3} s",

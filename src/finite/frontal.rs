@@ -302,6 +302,40 @@ fn neg_one<T: ComplexField>() -> T {
     -T::one_impl()
 }
 
+/// Columns of the factor per product in the forward substitution. Each product reads a
+/// panel of `l` (f x 16, nearly contiguous) as faer's left operand; one product over all of
+/// L21 walks hundreds of its columns at once and ran a third slower (FINITE.md,
+/// "Session 11").
+const FORWARD_PANEL: usize = 16;
+
+/// Forward substitution with the unit lower trapezoid `l` = [L11; L21] (f x a) on the
+/// stacked rows `yd` = [y; d] (f x r): y <- L11^-1 y, d <- d - L21 y, in column panels.
+fn lower_unit_forward<T: ComplexField + Copy>(l: MatRef<'_, T>, mut yd: MatMut<'_, T>, par: Par) {
+    let (f, a) = (l.nrows(), l.ncols());
+    let mut s = 0;
+    while s < a {
+        let e = (s + FORWARD_PANEL).min(a);
+        let (top, below) = yd.rb_mut().split_at_row_mut(e);
+        let mut panel = top.subrows_mut(s, e - s);
+        faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
+            l.submatrix(s, s, e - s, e - s),
+            panel.rb_mut(),
+            Par::Seq,
+        );
+        if e < f {
+            faer::linalg::matmul::matmul(
+                below,
+                faer::Accum::Add,
+                l.submatrix(e, s, f - e, e - s),
+                panel.rb(),
+                neg_one::<T>(),
+                par,
+            );
+        }
+        s = e;
+    }
+}
+
 /// Rows of a diagonal block in the blocked backward substitution: each block's triangle is
 /// solved in cache, the rows below it by one product.
 const SOLVE_PANEL: usize = 64;
@@ -882,26 +916,28 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// boundary rows (b x r, column-major), to be added there.
     fn forward(&self, i: usize, w: &mut [T], r: usize, par: Par) -> Mat<T> {
         let nd = &self.ord.nodes[i];
-        let (no, a, b) = (nd.own.len(), 6 * nd.own.len(), 6 * nd.bnd.len());
+        let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
+        let f = a + b;
         let (parts, own) = self.split_children(i, w, r);
         let nargs = parts.len();
         let deltas = self.for_children(i, parts, vec![(); nargs], par, &|c, p, (), q| {
             self.forward(c, p, r, q)
         });
-        // own rows (column-major copy) and the boundary update, with the children's updates
-        let mut y = Mat::<T>::from_fn(a, r, |k, j| own[k * r + j]);
-        let mut delta = Mat::<T>::zeros(b, r);
+        // [own rows; boundary update] (column-major), with the children's updates (a child's
+        // boundary sphere at front position li owns rows 6 li..6 li + 6)
+        let mut yd = Mat::<T>::from_fn(f, r, |k, j| {
+            if k < a {
+                own[k * r + j]
+            } else {
+                T::zero_impl()
+            }
+        });
         for (&c, dc) in nd.children.iter().zip(&deltas) {
             for j in 0..r {
-                let src = dc.col_as_slice(j);
+                let (src, dst) = (dc.col_as_slice(j), yd.col_as_slice_mut(j));
                 for (k, &li) in self.cmap[c].iter().enumerate() {
-                    let (dst, at) = if li < no {
-                        (y.col_as_slice_mut(j), 6 * li)
-                    } else {
-                        (delta.col_as_slice_mut(j), 6 * (li - no))
-                    };
                     for t in 0..6 {
-                        dst[at + t] = dst[at + t] + src[6 * k + t];
+                        dst[6 * li + t] = dst[6 * li + t] + src[6 * k + t];
                     }
                 }
             }
@@ -910,49 +946,40 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         match &self.nums[i] {
             NodeNum::Empty => {}
             NodeNum::Ldl { l } => {
-                faer::linalg::triangular_solve::solve_unit_lower_triangular_in_place(
-                    l.as_ref().subrows(0, a),
-                    y.as_mut(),
-                    par,
-                );
-                if b > 0 {
-                    faer::linalg::matmul::matmul(
-                        delta.as_mut(),
-                        faer::Accum::Add,
-                        l.as_ref().subrows(a, b),
-                        y.as_ref(),
-                        neg_one::<T>(),
-                        par,
-                    );
-                }
+                lower_unit_forward(l.as_ref(), yd.as_mut(), par);
                 for k in 0..a {
                     let inv = T::recip_impl(&l[(k, k)]);
                     for j in 0..r {
-                        y[(k, j)] = y[(k, j)] * inv;
+                        yd[(k, j)] = yd[(k, j)] * inv;
                     }
                 }
             }
             NodeNum::Lu { lu, x } => {
+                let (mut y, delta) = yd.as_mut().split_at_row_mut(a);
                 if b > 0 {
                     // F21 F11^-1 b1 = X^T b1
                     faer::linalg::matmul::matmul(
-                        delta.as_mut(),
+                        delta,
                         faer::Accum::Add,
                         x.transpose(),
-                        y.as_ref(),
+                        y.rb(),
                         neg_one::<T>(),
                         par,
                     );
                 }
-                lu.solve_in_place(y.as_mut());
+                lu.solve_in_place(y.rb_mut());
             }
         }
         for k in 0..a {
             for j in 0..r {
-                own[k * r + j] = y[(k, j)];
+                own[k * r + j] = yd[(k, j)];
             }
         }
-        delta
+        if a == 0 {
+            yd
+        } else {
+            yd.subrows(a, b).to_owned()
+        }
     }
 
     /// Backward substitution of subtree `i` given the solution `x2` at its boundary rows
