@@ -303,9 +303,10 @@ fn neg_one<T: ComplexField>() -> T {
 }
 
 /// Columns of the factor per product in the forward substitution. Each product reads a
-/// panel of `l` (f x 16, nearly contiguous) as faer's left operand; one product over all of
-/// L21 walks hundreds of its columns at once and ran a third slower (FINITE.md,
-/// "Session 11").
+/// panel of `l` (f x 16) as faer's left operand; one product over all of L21 walks hundreds
+/// of its columns at once, more streams than the prefetchers follow (cold, on the top front
+/// of FCC 8^3: 9.7-11.9 ms against 6.3 ms in panels; the whole 24-column solve 12 % faster,
+/// FINITE.md, "Session 11"). Panels of 12 to 32 columns measured alike.
 const FORWARD_PANEL: usize = 16;
 
 /// Forward substitution with the unit lower trapezoid `l` = [L11; L21] (f x a) on the
@@ -820,11 +821,11 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// factorisation does), backward substitution passes the boundary's solution down, and
     /// sibling subtrees run in parallel (coarse tasks, which keep both cores busy and degrade
     /// gracefully when another process holds one; the per-front products run sequentially).
-    /// Backward substitution stacks a front's rows over its boundary's (f x r, row-major) and
-    /// reads the factor as the right operand of faer's products, column by contiguous
-    /// column: on the top fronts of FCC 8^3 that ran 20 % faster than the product with the
-    /// transposed factor as the left operand (the forward products contract over the
-    /// factor's columns and keep it as the left operand).
+    /// Both substitutions stack a front's rows over its boundary's (f x r) and are bound by
+    /// reading the factor: the forward one, whose products contract over the factor's
+    /// columns, in panels of [`FORWARD_PANEL`] columns; the backward one (row-major) with
+    /// the factor as the right operand of faer's products, column by contiguous column
+    /// (20 % faster than with its transpose as the left operand).
     pub fn solve_in_place(&self, rhs: MatMut<'_, T>) {
         let r = rhs.ncols();
         let n = self.n;
