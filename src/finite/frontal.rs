@@ -823,7 +823,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// gracefully when another process holds one; the per-front products run sequentially).
     /// Both substitutions stack a front's rows over its boundary's (f x r) and are bound by
     /// reading the factor: the forward one, whose products contract over the factor's
-    /// columns, in panels of [`FORWARD_PANEL`] columns; the backward one (row-major) with
+    /// columns, in panels of `FORWARD_PANEL` columns; the backward one (row-major) with
     /// the factor as the right operand of faer's products, column by contiguous column
     /// (20 % faster than with its transpose as the left operand).
     pub fn solve_in_place(&self, rhs: MatMut<'_, T>) {
