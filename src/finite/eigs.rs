@@ -302,7 +302,7 @@ fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
     reps.iter().map(|e| e.1).max().unwrap_or(0)
 }
 
-/// Absolute size below which computed roots count as w = 0 (see [`same_cluster`]).
+/// Absolute size below which computed roots count as w = 0 (see `same_cluster`).
 pub const ZERO_ROOT_TOL: f64 = 1e-7;
 
 /// Whether root w has Re w in the window [a, b], up to rounding: purely imaginary roots

@@ -178,28 +178,28 @@ struct RawPlots {
 /// Linearised Hertz-Mindlin stiffnesses of two identical spheres (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct HertzMindlin {
-    /// Young's modulus E [Pa].
+    /// Young's modulus E (Pa).
     pub young: f64,
     /// Poisson's ratio nu.
     pub poisson: f64,
-    /// Normal contact force F [N].
+    /// Normal contact force F (N).
     pub force: f64,
-    /// Confining pressure p [Pa], when F was derived from it.
+    /// Confining pressure p (Pa), when F was derived from it.
     pub pressure: Option<f64>,
-    /// E* = E / (2 (1 - nu^2)) [Pa].
+    /// E* = E / (2 (1 - nu^2)) (Pa).
     pub e_star: f64,
-    /// G* = G / (2 (2 - nu)), G = E / (2 (1 + nu)) [Pa].
+    /// G* = G / (2 (2 - nu)), G = E / (2 (1 + nu)) (Pa).
     pub g_star: f64,
-    /// Contact radius a = (3 F R* / (4 E*))^(1/3), R* = R/2 [m].
+    /// Contact radius a = (3 F R* / (4 E*))^(1/3), R* = R/2 (m).
     pub contact_radius: f64,
-    /// kn = 2 E* a [N/m].
+    /// kn = 2 E* a (N/m).
     pub kn: f64,
-    /// kt = 8 G* a [N/m].
+    /// kt = 8 G* a (N/m).
     pub kt: f64,
 }
 
-/// Linearised Hertz-Mindlin stiffnesses of two identical spheres of radius `radius` [m]
-/// pressed by the normal force `force` [N] (Johnson 1985, ch. 4 and 7; Mindlin 1949).
+/// Linearised Hertz-Mindlin stiffnesses of two identical spheres of radius `radius` (m)
+/// pressed by the normal force `force` (N) (Johnson 1985, ch. 4 and 7; Mindlin 1949).
 pub fn hertz_mindlin(radius: f64, young: f64, poisson: f64, force: f64) -> HertzMindlin {
     let e_star = young / (2.0 * (1.0 - poisson * poisson));
     let g = young / (2.0 * (1.0 + poisson));
@@ -219,8 +219,8 @@ pub fn hertz_mindlin(radius: f64, young: f64, poisson: f64, force: f64) -> Hertz
     }
 }
 
-/// Mean normal contact force F [N] of a regular lattice (coordination `z`, volume per sphere
-/// `volume` [m^3], sphere radius `radius` [m]) under the isotropic pressure `pressure` [Pa]:
+/// Mean normal contact force F (N) of a regular lattice (coordination `z`, volume per sphere
+/// `volume` (m^3), sphere radius `radius` (m)) under the isotropic pressure `pressure` (Pa):
 /// F = 6 p V / (2 R Z) (see the module docs for the derivation).
 pub fn contact_force_from_pressure(pressure: f64, volume: f64, radius: f64, z: usize) -> f64 {
     6.0 * pressure * volume / (2.0 * radius * z as f64)
@@ -242,13 +242,13 @@ pub enum StiffnessSource {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Physical {
     pub scales: Scales,
-    /// Particle radius R [m].
+    /// Particle radius R (m).
     pub radius: f64,
-    /// Particle mass m [kg].
+    /// Particle mass m (kg).
     pub mass: f64,
-    /// Particle density [kg/m^3], when given.
+    /// Particle density (kg/m^3), when given.
     pub density: Option<f64>,
-    /// kn, kt [N/m]; dn, dt [N s/m].
+    /// kn, kt (N/m); dn, dt (N s/m).
     pub kn: f64,
     pub kt: f64,
     pub dn: f64,
@@ -322,7 +322,7 @@ pub enum VtkSelection {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VtkStudy {
-    /// Finite modes to draw (None without a [modes] study).
+    /// Finite modes to draw (None without a `[modes]` study).
     pub modes: Option<VtkSelection>,
     /// Named symmetry points whose six Bloch modes are drawn on a block of `bloch_cells`.
     pub bloch_points: Vec<String>,

@@ -48,7 +48,7 @@ impl ContactLaw {
         })
     }
 
-    /// From physical kn, kt [N/m], dn, dt [N s/m] and the particle mass m [kg]; converted to
+    /// From physical kn, kt (N/m), dn, dt (N s/m) and the particle mass m (kg); converted to
     /// the non-dimensional law (kn = 1) here and nowhere else.
     pub fn physical(kn: f64, kt: f64, dn: f64, dt: f64, mass: f64) -> Result<Self> {
         let kn = check("kn", kn, false)?;
@@ -108,7 +108,7 @@ impl Model {
         Ok(Self { lattice, law, q })
     }
 
-    /// The diagonal of the generalised mass matrix of eq. 3-7 (m = 1): [1,1,1,Q,Q,Q].
+    /// The diagonal of the generalised mass matrix of eq. 3-7 (m = 1): diag(1, 1, 1, Q, Q, Q).
     pub fn mass_diagonal(&self) -> [f64; 6] {
         [1.0, 1.0, 1.0, self.q, self.q, self.q]
     }

@@ -1,7 +1,7 @@
 //! Physical scales: the one place where non-dimensional numbers become physical ones.
 //!
-//! With particle radius R [m], mass m [kg] and normal stiffness kn [N/m]:
-//! w = what * sqrt(kn/m) [rad/s], f = w / (2 pi) [Hz], k = (R k) / R [1/m],
+//! With particle radius R (m), mass m (kg) and normal stiffness kn (N/m):
+//! w = what * sqrt(kn/m) (rad/s), f = w / (2 pi) (Hz), k = (R k) / R (1/m),
 //! khat = 2 R k / pi (eq. 4-12).
 
 use crate::error::{Error, Result};
@@ -9,11 +9,11 @@ use crate::error::{Error, Result};
 /// Length, mass and stiffness scales of a physical model.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Scales {
-    /// Particle radius R [m].
+    /// Particle radius R (m).
     pub length: f64,
-    /// Particle mass m [kg].
+    /// Particle mass m (kg).
     pub mass: f64,
-    /// Normal contact stiffness kn [N/m].
+    /// Normal contact stiffness kn (N/m).
     pub stiffness: f64,
 }
 
@@ -36,22 +36,22 @@ impl Scales {
         4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) * density
     }
 
-    /// Time scale sqrt(m / kn) [s]: w [rad/s] = what / time.
+    /// Time scale sqrt(m / kn) (s): w (rad/s) = what / time.
     pub fn time(&self) -> f64 {
         (self.mass / self.stiffness).sqrt()
     }
 
-    /// what -> w [rad/s].
+    /// what -> w (rad/s).
     pub fn omega(&self, omega_hat: f64) -> f64 {
         omega_hat / self.time()
     }
 
-    /// w [rad/s] -> what.
+    /// w (rad/s) -> what.
     pub fn omega_hat(&self, omega: f64) -> f64 {
         omega * self.time()
     }
 
-    /// R k -> k [1/m].
+    /// R k -> k (1/m).
     pub fn wavenumber(&self, rk: f64) -> f64 {
         rk / self.length
     }
