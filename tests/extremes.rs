@@ -1201,8 +1201,12 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
         law,
         [Boundary::Periodic, Boundary::Free, Boundary::Periodic],
     );
+    // the subspace of sessions 7-10 (8 blocks), where this guard stalled; the default of 12
+    // blocks converges without stalling
+    let subspace = Some(192);
     let restarted = ModeOptions {
         stall_fallback: false,
+        max_dim: subspace,
         ..options(4.0, 8, &law, false)
     };
     let sol = solve_modes(&mat, &restarted, |_| {}).unwrap();
@@ -1212,12 +1216,22 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
         sol.messages
     );
     assert!(sol.restarts < 300, "{} restarts", sol.restarts);
-    let fallback = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
+    let fallback = solve_modes(
+        &mat,
+        &ModeOptions {
+            max_dim: subspace,
+            ..options(4.0, 8, &law, false)
+        },
+        |_| {},
+    )
+    .unwrap();
     assert!(
         fallback.messages.iter().any(|m| m.contains("whole space")),
         "{:?}",
         fallback.messages
     );
+    // and the default subspace gets the same set
+    let default = solve_modes(&mat, &options(4.0, 8, &law, false), |_| {}).unwrap();
     let dense = dense_roots(&mat).unwrap();
     let mut d: Vec<f64> = dense
         .iter()
@@ -1226,7 +1240,7 @@ fn a_guard_in_a_near_tie_needs_only_to_prove_its_gap() {
         .collect();
     d.sort_by(f64::total_cmp);
     assert!(d[1] - d[0] <= 1e-9 * d[0] && d[2] > 4.0, "{:?}", &d[..3]);
-    for sol in [&sol, &fallback] {
+    for sol in [&sol, &fallback, &default] {
         assert_eq!(sol.modes.len(), 8);
         let zeros = zeros_exact_and_rest_on_dense(&mat, sol, 1e-11, "near-tie guard");
         assert_eq!(zeros, 6);

@@ -480,11 +480,13 @@ fn a_stagnating_iteration_grows_its_block_and_converges() {
     let m = Model::new(Lattice::fcc(), law, 0.4).unwrap();
     let block = Block::uniform(&m.lattice, [6, 6, 6], Boundary::Periodic).unwrap();
     let mat = Matrices::assemble(&block, &m);
+    // the subspace of sessions 7-10 (8 blocks of 24), where block 24 stagnated
     let opts = ModeOptions {
         target: 1.0,
         nev: 20,
         proportional: m.law.proportional_factor(),
         max_cluster: 48,
+        max_dim: Some(192),
         ..Default::default()
     };
     let sol = solve_modes(&mat, &opts, |_| {}).unwrap();

@@ -35,7 +35,7 @@ pub struct BlockSearch {
     /// as large as the block trigger a verification pass that completes them.
     #[arg(long, allow_negative_numbers = true)]
     pub block: Option<usize>,
-    /// Krylov subspace size (default: max(2 nev + 4 block, 8 block, 120), at least 200 for a block of up to 12).
+    /// Krylov subspace size (default: max(2 nev + 4 block, 12 block, 120), at least 200 for a block of up to 12).
     #[arg(long, allow_negative_numbers = true)]
     pub max_dim: Option<usize>,
     /// Restarts before giving up.

@@ -161,7 +161,7 @@ fn plan(scene: &Scene) -> Result<Plan> {
             }
         }
         // the finite solver's defaults (finite::eigs): block = max_cluster in [4, 24],
-        // subspace max(2 nev + 4 block, 8 block, 120), at least 200 for a block of up to 12
+        // subspace max(2 nev + 4 block, 12 block, 120), at least 200 for a block of up to 12
         let periodic = b.boundary.contains(&Boundary::Periodic);
         let bs = max_cluster(periodic).clamp(4, 24);
         let nev = if m.window.is_some() { 20 } else { m.nev };

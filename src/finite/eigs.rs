@@ -66,7 +66,7 @@ pub struct ModeOptions {
     pub tol: f64,
     /// Block size (None: `max_cluster` within [4, 24]).
     pub block: Option<usize>,
-    /// Krylov subspace size (None: max(2 nev + 4 block, 8 block, 120), at least 200 for a
+    /// Krylov subspace size (None: max(2 nev + 4 block, 12 block, 120), at least 200 for a
     /// block of up to 12).
     pub max_dim: Option<usize>,
     pub max_restarts: usize,
@@ -454,15 +454,17 @@ fn default_block(o: &ModeOptions) -> usize {
     o.block.unwrap_or(o.max_cluster.clamp(4, 24))
 }
 
-/// Default subspace: max(2 want + 4 b, 8 b, 120), and at least 200 for blocks of up to 12
+/// Default subspace: max(2 want + 4 b, 12 b, 120), and at least 200 for blocks of up to 12
 /// columns, whose applications each add little to the space: at 120 they restart often and
 /// stagnate on dense spectra (FCC free 16^3, block 8: 4,088 columns and 71 restarts at 120,
-/// 1,056 and 9 at 200; free 12^3: 728 against 480). 8 b rather than 6 b since convergence is
-/// checked between restarts (`PEEK_RATIO` in `qep::shift_invert`), so a longer cycle no
-/// longer overshoots: FCC periodic 8^3, 10^3, 12^3 with block 24 (the benchmark) took 600,
-/// 624, 696 columns at 6 b without the checks, 576, 552, 672 with them, and 480, 480, 576
-/// at 8 b (10 b: 432, 432, 528, but no faster on 12^3, 27.5 s against 27.0 s, and 25 MB
-/// more on 8^3).
+/// 1,056 and 9 at 200; free 12^3: 728 against 480). A long cycle no longer overshoots, since
+/// convergence is checked between restarts (`PEEK_RATIO` in `qep::shift_invert`): FCC
+/// periodic 8^3, 10^3, 12^3 with block 24 (the benchmark) took 600, 624, 696 columns at 6 b
+/// without the checks, 576, 552, 672 with them, 480, 480, 576 at 8 b and 384, 408, 504 at
+/// 12 b. 12 b since session 11, whose cheaper solves and in-place restarts made the longer
+/// cycle pay: iteration 2.18 s against 2.41-2.56 s on 8^3 (peak 423 MB against 374 MB),
+/// 4.95 s against 5.22 s on 10^3 (931 against 901 MB), 11.4 s against 11.6 s on 12^3 (the
+/// same 1,861 MB peak, the factorisation's).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
     o.max_dim.unwrap_or(default_subspace(b, want))
 }
@@ -471,7 +473,7 @@ fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
 /// `default_max_dim`); also what the scene runner's memory estimate assumes.
 pub fn default_subspace(b: usize, want: usize) -> usize {
     let floor = if b <= 12 { 200 } else { 120 };
-    (2 * want + 4 * b).max(8 * b).max(floor)
+    (2 * want + 4 * b).max(12 * b).max(floor)
 }
 
 /// Relative residual of one test solve: large or non-finite means Q(s) is (nearly) singular.
