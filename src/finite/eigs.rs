@@ -462,9 +462,10 @@ fn default_block(o: &ModeOptions) -> usize {
 /// periodic 8^3, 10^3, 12^3 with block 24 (the benchmark) took 600, 624, 696 columns at 6 b
 /// without the checks, 576, 552, 672 with them, 480, 480, 576 at 8 b and 384, 408, 504 at
 /// 12 b. 12 b since session 11, whose cheaper solves and in-place restarts made the longer
-/// cycle pay: iteration 2.18 s against 2.41-2.56 s on 8^3 (peak 423 MB against 374 MB),
-/// 4.95 s against 5.22 s on 10^3 (931 against 901 MB), 11.4 s against 11.6 s on 12^3 (the
-/// same 1,861 MB peak, the factorisation's).
+/// cycle pay (alternated runs): iteration 2.18-2.36 s against 2.41-2.62 s on 8^3 (peak
+/// 422-423 MB against 373-374 MB), 4.95-5.28 s against 5.22-5.84 s on 10^3 (923-931
+/// against 896-901 MB), 11.4-12.1 s against 11.6-11.8 s on 12^3, neutral there (the same
+/// 1,861 MB peak, the factorisation's).
 fn default_max_dim(o: &ModeOptions, b: usize, want: usize) -> usize {
     o.max_dim.unwrap_or(default_subspace(b, want))
 }
