@@ -999,21 +999,16 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             NodeNum::Ldl { l } => unit_lower_transpose_backward(l.as_ref(), &mut zx, r, par),
             NodeNum::Lu { x, .. } => {
                 if b > 0 {
-                    let mut z = Mat::<T>::from_fn(a, r, |k, j| zx[k * r + j]);
-                    let x2m = Mat::<T>::from_fn(b, r, |k, j| zx[(a + k) * r + j]);
+                    // z -= X x2, on the transposed views of the rows as the LDL^T path
+                    let (z, x2) = zx.split_at_mut(a * r);
                     faer::linalg::matmul::matmul(
-                        z.as_mut(),
+                        MatMut::from_column_major_slice_mut(z, r, a),
                         faer::Accum::Add,
-                        x.as_ref(),
-                        x2m.as_ref(),
+                        MatRef::from_column_major_slice(x2, r, b),
+                        x.transpose(),
                         neg_one::<T>(),
                         par,
                     );
-                    for k in 0..a {
-                        for j in 0..r {
-                            zx[k * r + j] = z[(k, j)];
-                        }
-                    }
                 }
             }
         }
