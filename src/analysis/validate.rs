@@ -436,11 +436,32 @@ pub struct CloudPoint {
     /// the norm carried by exp(-j k.X), on the grid of a block twice as large (a free block's
     /// modes are standing waves k = m pi / L, splitting their norm between k and -k).
     pub weight: f64,
+    /// The mode this point describes (per sphere [u; R theta], unit 2-norm): the computed mode
+    /// itself, or in a degenerate cluster the member's standing wave after the cluster's
+    /// rotation.
+    #[serde(skip)]
+    pub vector: Vec<[C64; 6]>,
 }
 
+/// Members of a cluster whose M-weighted remainder after Gram-Schmidt is below this share of
+/// their norm repeat an earlier vector (defective double roots share one).
+const CLOUD_RANK: f64 = 1e-8;
+
+/// Relative difference of two weights below which they tie (their rounding is about 1e-15).
+const CLOUD_TIE: f64 = 1e-9;
+
 /// The dispersion cloud of a (free) block's modes.
+///
+/// A degenerate cluster's computed vectors are an arbitrary basis of its span, and the plane
+/// wave a single vector projects onto best changes with that basis (FCC 4^3 free: a member of
+/// the pair at w = 0.420 had weight 0.248 or 0.302 as the iteration's rounding changed). So each
+/// cluster is rotated into standing waves, greedily: its first point is the vector of the span
+/// with the largest weight at any k (the top eigenvector of the span's weight matrix at that k),
+/// the next the same within the rest of the span, and so on; ties between equivalent k go to
+/// the first in the grid. The points then depend on the span only, and a singleton's point is
+/// its own dominant wave.
 pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<CloudPoint>> {
-    use crate::analysis::projection::{dominant, fold, refined_grid, spectrum};
+    use crate::analysis::projection::{fold, refined_grid};
     let ks = refined_grid(&model.lattice, block, 2)?;
     let pos = block.positions();
     // index of -k for each grid k: equal Bloch phases on a sample of sites
@@ -477,34 +498,240 @@ pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<Clo
                 .unwrap()
         })
         .collect();
-    let mass = model.mass_diagonal();
-    Ok(sol
-        .modes
+    let sqrt_mass = model.mass_diagonal().map(f64::sqrt);
+    let modes = &sol.modes;
+    let mut clusters: Vec<Vec<usize>> = Vec::new();
+    let mut done = vec![false; modes.len()];
+    for i in 0..modes.len() {
+        if done[i] {
+            continue;
+        }
+        let members: Vec<usize> = (i..modes.len())
+            .filter(|&j| !done[j] && modes[j].cluster == modes[i].cluster)
+            .collect();
+        for &j in &members {
+            done[j] = true;
+        }
+        clusters.push(members);
+    }
+    let bases: Vec<Vec<Vec<[C64; 6]>>> = clusters
         .iter()
-        .map(|mode| {
-            let spec = spectrum(pos, &mass, &mode.vector, &ks);
-            let paired: Vec<(f64, [C64; 6])> = (0..ks.len())
-                .map(|i| {
-                    (
-                        (if minus[i] == i {
-                            spec[i].0
-                        } else {
-                            spec[i].0 + spec[minus[i]].0
-                        })
-                        .min(1.0),
-                        spec[i].1,
-                    )
-                })
-                .collect();
-            let (ki, w) = dominant(&paired);
-            let k = fold(&model.lattice, block.sites(), ks[ki]);
+        .map(|members| {
+            let vectors: Vec<&[[C64; 6]]> = members.iter().map(|&j| &modes[j].vector[..]).collect();
+            mass_orthonormal_basis(&vectors, &sqrt_mass)
+        })
+        .collect();
+    let fields: Vec<&[[C64; 6]]> = bases.iter().flatten().map(|f| &f[..]).collect();
+    let amps = amplitudes(&fields, pos, &ks);
+    let mut points: Vec<Option<CloudPoint>> = vec![None; modes.len()];
+    let mut first = 0;
+    for (members, basis) in clusters.iter().zip(&bases) {
+        let r = basis.len();
+        let waves = standing_waves(basis, &amps, first, &sqrt_mass, &minus, pos.len())?;
+        first += r;
+        for (t, &j) in members.iter().enumerate() {
+            let StandingWave {
+                k_index,
+                weight,
+                vector,
+            } = waves[t % waves.len()].clone();
+            let k = fold(&model.lattice, block.sites(), ks[k_index]);
             let kn = (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
-            CloudPoint {
+            points[j] = Some(CloudPoint {
                 k,
                 khat: crate::model::units::khat_from_rk(kn),
-                omega: [mode.omega.re, mode.omega.im],
-                weight: w,
+                omega: [modes[j].omega.re, modes[j].omega.im],
+                weight,
+                vector,
+            });
+        }
+    }
+    Ok(points.into_iter().flatten().collect())
+}
+
+fn field_dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (0..6).map(|t| x[t].conj() * y[t]).sum::<C64>())
+        .sum()
+}
+
+/// An orthonormal basis of the span of `vectors` in the mass-weighted fields sqrt(M) U, where
+/// the weight's M-norm is the plain one (Gram-Schmidt twice; repeated vectors are dropped).
+fn mass_orthonormal_basis(vectors: &[&[[C64; 6]]], sqrt_mass: &[f64; 6]) -> Vec<Vec<[C64; 6]>> {
+    let mut basis: Vec<Vec<[C64; 6]>> = Vec::new();
+    for v in vectors {
+        let mut f: Vec<[C64; 6]> = v
+            .iter()
+            .map(|u| std::array::from_fn(|t| u[t] * sqrt_mass[t]))
+            .collect();
+        let norm0 = field_dot(&f, &f).re.sqrt();
+        for _ in 0..2 {
+            for b in &basis {
+                let c = field_dot(b, &f);
+                for (x, y) in f.iter_mut().zip(b) {
+                    for t in 0..6 {
+                        x[t] -= c * y[t];
+                    }
+                }
             }
+        }
+        let norm = field_dot(&f, &f).re.sqrt();
+        if norm > CLOUD_RANK * norm0 && norm > 0.0 {
+            for x in f.iter_mut() {
+                for c in x.iter_mut() {
+                    *c /= norm;
+                }
+            }
+            basis.push(f);
+        }
+    }
+    basis
+}
+
+/// Amplitudes c(k) = (1/N) sum_p f(p) exp(+j k.X_p) of every field at every grid k, indexed
+/// [k][field]: one phase per (k, site), shared by all fields (the phases were the whole cost).
+fn amplitudes(fields: &[&[[C64; 6]]], pos: &[[f64; 3]], ks: &[[f64; 3]]) -> Vec<Vec<[C64; 6]>> {
+    let zero = C64::new(0.0, 0.0);
+    let n = pos.len() as f64;
+    ks.par_iter()
+        .map(|k| {
+            let ph: Vec<C64> = pos
+                .iter()
+                .map(|x| C64::from_polar(1.0, k[0] * x[0] + k[1] * x[1] + k[2] * x[2]))
+                .collect();
+            fields
+                .iter()
+                .map(|f| {
+                    let mut c = [zero; 6];
+                    for (u, p) in f.iter().zip(&ph) {
+                        for t in 0..6 {
+                            c[t] += u[t] * p;
+                        }
+                    }
+                    c.map(|v| v / n)
+                })
+                .collect()
         })
-        .collect())
+        .collect()
+}
+
+/// One direction of a cluster's span after its rotation (see [`cloud`]).
+#[derive(Clone)]
+struct StandingWave {
+    /// Grid index of its k.
+    k_index: usize,
+    /// w(k) + w(-k), capped at 1.
+    weight: f64,
+    /// Per sphere [u; R theta], unit 2-norm.
+    vector: Vec<[C64; 6]>,
+}
+
+/// A cluster's standing waves (see [`cloud`]) from its mass-orthonormal `basis`, whose fields'
+/// amplitudes are `amps[k][first..]`, in the order found.
+fn standing_waves(
+    basis: &[Vec<[C64; 6]>],
+    amps: &[Vec<[C64; 6]>],
+    first: usize,
+    sqrt_mass: &[f64; 6],
+    minus: &[usize],
+    sites: usize,
+) -> Result<Vec<StandingWave>> {
+    use faer::{c64, Mat};
+    let zero = C64::new(0.0, 0.0);
+    let r = basis.len();
+    if r == 0 {
+        return Err(crate::error::Error::Numerical(
+            "a cluster of zero vectors has no plane-wave spectrum".into(),
+        ));
+    }
+    let n = sites as f64;
+    let nk = minus.len();
+    // the span's weight matrix at k with its partner -k: a^H A a is the weight of sum a_i b_i
+    let weight_matrix = |ki: usize| -> Mat<c64> {
+        Mat::<c64>::from_fn(r, r, |i, j| {
+            let mut s = zero;
+            let mut add = |kk: usize| {
+                for t in 0..6 {
+                    s += amps[kk][first + i][t].conj() * amps[kk][first + j][t];
+                }
+            };
+            add(ki);
+            if minus[ki] != ki {
+                add(minus[ki]);
+            }
+            c64::new(n * s.re, n * s.im)
+        })
+    };
+    let full: Vec<Mat<c64>> = (0..nk).into_par_iter().map(weight_matrix).collect();
+    // greedy rotation in coefficient space; z: an orthonormal basis of what is left
+    let mut z = Mat::<c64>::identity(r, r);
+    let mut out = Vec::with_capacity(r);
+    let fail = |e| crate::error::Error::Numerical(format!("cluster rotation eigensolver: {e:?}"));
+    while z.ncols() > 0 {
+        let left = z.ncols();
+        let reduced: Vec<Mat<c64>> = full.iter().map(|a| z.adjoint() * a * &z).collect();
+        // the top eigenvalue is at most the trace: try the k of largest trace first
+        let mut order: Vec<(usize, f64)> = reduced
+            .iter()
+            .enumerate()
+            .map(|(ki, a)| (ki, (0..left).map(|i| a[(i, i)].re).sum::<f64>()))
+            .collect();
+        order.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let mut best: Option<(usize, f64, Mat<c64>)> = None;
+        for (ki, trace) in order {
+            if best
+                .as_ref()
+                .is_some_and(|b| trace < b.1 * (1.0 - CLOUD_TIE))
+            {
+                break;
+            }
+            let a = &reduced[ki];
+            let h = Mat::<c64>::from_fn(left, left, |i, j| (a[(i, j)] + a[(j, i)].conj()) * 0.5);
+            let e = h.self_adjoint_eigen(faer::Side::Lower).map_err(fail)?;
+            let top = (0..left)
+                .max_by(|&p, &q| e.S()[p].re.total_cmp(&e.S()[q].re))
+                .unwrap();
+            let lam = e.S()[top].re;
+            // ties (symmetry-equivalent k) go to the lowest grid index, so that the choice,
+            // and with it the rest of the rotation, does not depend on rounding
+            let better = best.as_ref().is_none_or(|b| {
+                lam > b.1 * (1.0 + CLOUD_TIE) || (lam >= b.1 * (1.0 - CLOUD_TIE) && ki < b.0)
+            });
+            if better {
+                // columns: the top eigenvector first, then the rest (the complement)
+                let u = e.U();
+                let cols: Vec<usize> = std::iter::once(top)
+                    .chain((0..left).filter(|&p| p != top))
+                    .collect();
+                let y = Mat::<c64>::from_fn(left, left, |i, j| u[(i, cols[j])]);
+                best = Some((ki, lam, y));
+            }
+        }
+        let (ki, lam, y) = best.expect("a nonempty coefficient space has a top eigenvalue");
+        let zy = &z * &y;
+        let a: Vec<C64> = (0..r)
+            .map(|i| C64::new(zy[(i, 0)].re, zy[(i, 0)].im))
+            .collect();
+        let mut v: Vec<[C64; 6]> = (0..sites)
+            .map(|p| {
+                std::array::from_fn(|t| {
+                    basis.iter().zip(&a).map(|(b, c)| b[p][t] * c).sum::<C64>() / sqrt_mass[t]
+                })
+            })
+            .collect();
+        let nv = field_dot(&v, &v).re.sqrt();
+        for x in v.iter_mut() {
+            for c in x.iter_mut() {
+                *c /= nv;
+            }
+        }
+        out.push(StandingWave {
+            k_index: ki,
+            weight: lam.clamp(0.0, 1.0),
+            vector: v,
+        });
+        z = zy.subcols(1, left - 1).to_owned();
+    }
+    Ok(out)
 }

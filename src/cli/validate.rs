@@ -175,7 +175,8 @@ pub fn run(a: Args) -> Result<()> {
             .map(|(m, p)| crate::cli::finite_vtk::DrawnMode {
                 omega: m.omega,
                 backward_error: m.backward_error,
-                vector: &m.vector,
+                // in a cluster, the standing wave the point describes
+                vector: &p.vector,
                 k: Some(p.k),
                 weight: Some(p.weight),
                 branch: None,

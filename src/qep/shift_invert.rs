@@ -310,7 +310,9 @@ const CHUNK: usize = 4096;
 
 /// V^H W for tall V, W: per-chunk sequential products reduced in parallel. faer's parallel
 /// product splits the small output and streams the long dimension badly for this shape
-/// (measured 7x slower at 82,944 x 132 by 24).
+/// (measured 7x slower at 82,944 x 132 by 24). Each chunk computes (W^H V), whose narrow
+/// side is the product's rows: faer's kernel then streams V's contiguous columns (75 GFlop/s
+/// on one core at 24,576 x 288 by 24, against 45 for V^H W).
 fn gram(v: MatRef<'_, c64>, w: MatRef<'_, c64>) -> Mat<c64> {
     let n = v.nrows();
     let parts: Vec<Mat<c64>> = (0..n.div_ceil(CHUNK))
@@ -318,23 +320,23 @@ fn gram(v: MatRef<'_, c64>, w: MatRef<'_, c64>) -> Mat<c64> {
         .map(|c| {
             let r0 = c * CHUNK;
             let len = CHUNK.min(n - r0);
-            let mut out = Mat::<c64>::zeros(v.ncols(), w.ncols());
+            let mut out = Mat::<c64>::zeros(w.ncols(), v.ncols());
             faer::linalg::matmul::matmul(
                 out.as_mut(),
                 faer::Accum::Replace,
-                v.subrows(r0, len).adjoint(),
-                w.subrows(r0, len),
+                w.subrows(r0, len).adjoint(),
+                v.subrows(r0, len),
                 c64::new(1.0, 0.0),
                 Par::Seq,
             );
             out
         })
         .collect();
-    let mut acc = Mat::<c64>::zeros(v.ncols(), w.ncols());
+    let mut acc = Mat::<c64>::zeros(w.ncols(), v.ncols());
     for p in parts {
         acc += &p;
     }
-    acc
+    acc.adjoint().to_owned()
 }
 
 /// W += alpha V C, row chunks in parallel.
