@@ -665,6 +665,44 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
     }
 }
 
+/// A raw pointer that may cross threads (for [`zeros_filled_in_parallel`]'s disjoint columns).
+#[derive(Clone, Copy)]
+struct SharedPtr<T>(*mut T);
+// SAFETY: only used to write disjoint columns of one allocation from rayon tasks
+unsafe impl<T: Send> Send for SharedPtr<T> {}
+unsafe impl<T: Send> Sync for SharedPtr<T> {}
+
+/// `Mat::zeros(nrows, ncols)` with large matrices written by all threads (the page faults of
+/// the first touch are the cost: see [`crate::finite::pool::PAR_FILL_MIN`]).
+fn zeros_filled_in_parallel<T: ComplexField + Copy + Send + Sync>(
+    nrows: usize,
+    ncols: usize,
+) -> Mat<T> {
+    if nrows * ncols < crate::finite::pool::PAR_FILL_MIN {
+        return Mat::zeros(nrows, ncols);
+    }
+    let mut m = Mat::<T>::with_capacity(nrows, ncols);
+    let stride = m.col_stride();
+    assert!(
+        stride >= nrows as isize,
+        "column stride below the row count"
+    );
+    let ptr = SharedPtr(m.as_ptr_mut());
+    let zero = T::zero_impl();
+    (0..ncols).into_par_iter().with_min_len(16).for_each(|j| {
+        let p = ptr;
+        for i in 0..nrows {
+            // SAFETY: within the capacity reserved above (column j of ncols, row i of
+            // nrows, stride >= nrows); each column is written by one task only
+            unsafe { p.0.offset(j as isize * stride + i as isize).write(zero) };
+        }
+    });
+    // SAFETY: every entry of the nrows x ncols matrix was initialised above, within the
+    // capacity
+    unsafe { m.set_dims(nrows, ncols) };
+    m
+}
+
 impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
     /// b x b F22 (lower triangle), from the original entries of the own columns and the
@@ -685,7 +723,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         // the pivot columns become the factor (kept: fresh, exact storage); F22 is consumed
         // by the parent
         pool.reserve(f * a);
-        let mut p = Mat::<T>::zeros(f, a);
+        let mut p = zeros_filled_in_parallel::<T>(f, a);
         let mut f22 = pool.lower_zeros(b);
         for (lp, &sp) in nd.own.iter().enumerate() {
             for cj in 0..6 {
@@ -705,30 +743,68 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
                 }
             }
         }
+        // extend-add: column cj = 6 kj + cjj of a child's update matrix goes to the front's
+        // column gj = cm[kj] + cjj, from its diagonal down (rows from `off` of dst)
+        let add_column =
+            |dst: &mut [T], off: usize, src: &[T], cm: &[usize], kj: usize, cjj: usize| {
+                let gj0 = cm[kj];
+                // the diagonal 6x6 block: rows from the diagonal down
+                for t in cjj..6 {
+                    let v = dst[gj0 - off + t] + src[6 * kj + t];
+                    dst[gj0 - off + t] = v;
+                }
+                for (ki, &gi0) in cm.iter().enumerate().skip(kj + 1) {
+                    let s = &src[6 * ki..6 * ki + 6];
+                    let d = &mut dst[gi0 - off..gi0 - off + 6];
+                    for t in 0..6 {
+                        d[t] = d[t] + s[t];
+                    }
+                }
+            };
+        let parallel = f * f >= crate::finite::pool::PAR_FILL_MIN;
         for (c, u) in updates {
             let cb = &ord.nodes[*c].bnd;
             let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();
-            for (kj, &gj0) in cm.iter().enumerate() {
-                for cjj in 0..6 {
-                    let cj = 6 * kj + cjj;
-                    let gj = gj0 + cjj;
-                    let src = u.col(cj);
-                    let (dst, off) = if gj < a {
-                        (p.col_as_slice_mut(gj), 0)
-                    } else {
-                        (f22.col_mut(gj - a), a)
-                    };
-                    // the diagonal 6x6 block: rows from the diagonal down
-                    for t in cjj..6 {
-                        let v = dst[gj0 - off + t] + src[6 * kj + t];
-                        dst[gj0 - off + t] = v;
+            if parallel {
+                // each child column has its own front column: all of them at once (the top
+                // fronts' assembly ran on one thread, 5-8 ms each on FCC 8^3)
+                let mut from = vec![usize::MAX; f];
+                for (kj, &gj0) in cm.iter().enumerate() {
+                    for cjj in 0..6 {
+                        from[gj0 + cjj] = 6 * kj + cjj;
                     }
-                    for (ki, &gi0) in cm.iter().enumerate().skip(kj + 1) {
-                        let s = &src[6 * ki..6 * ki + 6];
-                        let d = &mut dst[gi0 - off..gi0 - off + 6];
-                        for t in 0..6 {
-                            d[t] = d[t] + s[t];
+                }
+                let p_cols = p.as_mut().col_iter_mut().map(|c| {
+                    (
+                        c.try_as_col_major_mut()
+                            .expect("a front's columns are contiguous")
+                            .as_slice_mut(),
+                        0,
+                    )
+                });
+                let f22_cols = f22.cols_mut().map(|c| (c, a));
+                let mut dests: Vec<(&mut [T], usize)> = p_cols.chain(f22_cols).collect();
+                dests
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(16)
+                    .for_each(|(gj, (dst, off))| {
+                        let cj = from[gj];
+                        if cj != usize::MAX {
+                            add_column(dst, *off, u.col(cj), &cm, cj / 6, cj % 6);
                         }
+                    });
+            } else {
+                for (kj, &gj0) in cm.iter().enumerate() {
+                    for cjj in 0..6 {
+                        let cj = 6 * kj + cjj;
+                        let gj = gj0 + cjj;
+                        let (dst, off) = if gj < a {
+                            (p.col_as_slice_mut(gj), 0)
+                        } else {
+                            (f22.col_mut(gj - a), a)
+                        };
+                        add_column(dst, off, u.col(cj), &cm, kj, cjj);
                     }
                 }
             }

@@ -10,6 +10,7 @@
 //! the tree), so the pool frees its smallest buffers whenever keeping them would take the
 //! memory it accounts for above `budget`: the peak of the same accounting without reuse.
 
+use rayon::prelude::*;
 use std::sync::Mutex;
 
 /// An owned column-major matrix (leading dimension = `nrows`) on a pooled buffer.
@@ -43,6 +44,37 @@ impl<T: Copy> Dense<T> {
     pub fn col_mut(&mut self, j: usize) -> &mut [T] {
         &mut self.data[j * self.nrows..(j + 1) * self.nrows]
     }
+
+    /// All columns, mutable.
+    pub fn cols_mut(&mut self) -> impl Iterator<Item = &mut [T]> {
+        let len = self.nrows * self.ncols;
+        self.data[..len]
+            .chunks_mut(self.nrows.max(1))
+            .take(self.ncols)
+    }
+}
+
+/// Entries from which a buffer is filled by all threads. The first write to fresh memory is a
+/// page fault per page, in which the kernel clears it (about 1.5-2 GB/s on one thread of the
+/// benchmarks' VM): on one thread a top front of FCC 8^3 (38 MB) took 20 ms to allocate.
+pub const PAR_FILL_MIN: usize = 1 << 18;
+
+/// `len` copies of `value`, written by all threads when `len` >= [`PAR_FILL_MIN`].
+pub fn filled<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
+    if len < PAR_FILL_MIN {
+        return vec![value; len];
+    }
+    let mut v = Vec::with_capacity(len);
+    v.spare_capacity_mut()[..len]
+        .par_chunks_mut(1 << 14)
+        .for_each(|c| {
+            for x in c {
+                x.write(value);
+            }
+        });
+    // SAFETY: the first `len` entries were initialised just above, within the capacity
+    unsafe { v.set_len(len) };
+    v
 }
 
 /// Bytes of `len` values of T.
@@ -69,7 +101,7 @@ pub struct Pool<T> {
 /// but idle while it is in use).
 const FIT: usize = 2;
 
-impl<T: Copy + Send> Pool<T> {
+impl<T: Copy + Send + Sync> Pool<T> {
     /// An empty pool that keeps consumed buffers only while the accounted memory stays
     /// within `budget` bytes.
     pub fn new(budget: usize, zero: T) -> Self {
@@ -112,8 +144,14 @@ impl<T: Copy + Send> Pool<T> {
     pub fn lower_zeros(&self, n: usize) -> Dense<T> {
         let (mut m, reused) = self.take(n, n);
         if reused {
-            for j in 0..n {
-                m.data[j * n + j..(j + 1) * n].fill(self.zero);
+            let zero = self.zero;
+            let cols = m.data[..n * n].par_chunks_mut(n.max(1)).enumerate();
+            if n * n >= PAR_FILL_MIN {
+                cols.for_each(|(j, c)| c[j..].fill(zero));
+            } else {
+                for j in 0..n {
+                    m.data[j * n + j..(j + 1) * n].fill(zero);
+                }
             }
         }
         m
@@ -166,7 +204,7 @@ impl<T: Copy + Send> Pool<T> {
             }
             None => (
                 Dense {
-                    data: vec![self.zero; len],
+                    data: filled(len, self.zero),
                     nrows,
                     ncols,
                 },
