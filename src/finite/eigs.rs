@@ -395,42 +395,134 @@ pub fn dense_roots(mat: &Matrices) -> Result<Vec<(C64, Vec<C64>)>> {
 const APPLY_ROWS: usize = 96;
 
 /// y = A X for a real symmetric pattern matrix (values `val`) and a complex block X:
-/// row-parallel over a row-major copy of X, so each stored entry meets all columns at once;
-/// each task's rows are accumulated in a small scratch and written into Y (one tall
-/// temporary less: fresh tall blocks are page faults).
+/// row-parallel over a row-major copy of X (as 2 r reals per row), so each stored entry meets
+/// all columns at once; each task's rows are accumulated in a small scratch and written into Y
+/// (one tall temporary less: fresh tall blocks are page faults).
 fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     let n = mat.n;
     let r = x.ncols();
-    let zero = c64::new(0.0, 0.0);
-    let mut xt = vec![zero; n * r];
-    xt.par_chunks_mut(r).enumerate().for_each(|(i, row)| {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = x[(i, j)];
-        }
-    });
+    let r2 = 2 * r;
+    let mut xt = vec![0.0f64; n * r2];
+    xt.par_chunks_mut(r2.max(1))
+        .enumerate()
+        .for_each(|(i, row)| {
+            for j in 0..r {
+                let v = x[(i, j)];
+                row[2 * j] = v.re;
+                row[2 * j + 1] = v.im;
+            }
+        });
     let mut y = Mat::<c64>::zeros(n, r);
     y.as_mut()
         .par_row_chunks_mut(APPLY_ROWS)
         .enumerate()
         .for_each(|(t, mut rows)| {
-            let mut acc = vec![zero; r];
+            let i0 = t * APPLY_ROWS;
+            let mut acc = vec![0.0f64; rows.nrows() * r2];
+            sparse_rows_times(mat, val, &xt, r2, i0, &mut acc);
             for k in 0..rows.nrows() {
-                let i = t * APPLY_ROWS + k;
-                acc.fill(zero);
-                for idx in mat.col_ptr[i]..mat.col_ptr[i + 1] {
-                    let a = val[idx];
-                    let src = &xt[mat.row_idx[idx] * r..mat.row_idx[idx] * r + r];
-                    for (o, s) in acc.iter_mut().zip(src) {
-                        o.re += a * s.re;
-                        o.im += a * s.im;
-                    }
-                }
-                for (j, &v) in acc.iter().enumerate() {
-                    rows[(k, j)] = v;
+                for j in 0..r {
+                    rows[(k, j)] = c64::new(acc[k * r2 + 2 * j], acc[k * r2 + 2 * j + 1]);
                 }
             }
         });
     y
+}
+
+/// Rows i0.. of A X into `acc` (row-major, `r2` reals per row; X row-major in `xt`), with
+/// the widest vector instructions the CPU has: the loop is the same, compiled for AVX-512 or
+/// AVX2 where they are detected at run time (the portable build has SSE2 only, two reals per
+/// instruction). Additions in the same order everywhere, so the results are identical.
+fn sparse_rows_times(
+    mat: &Matrices,
+    val: &[f64],
+    xt: &[f64],
+    r2: usize,
+    i0: usize,
+    acc: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (detected just above)
+            return unsafe { sparse_rows_times_avx512(mat, val, xt, r2, i0, acc) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above)
+            return unsafe { sparse_rows_times_avx2(mat, val, xt, r2, i0, acc) };
+        }
+    }
+    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn sparse_rows_times_avx512(
+    mat: &Matrices,
+    val: &[f64],
+    xt: &[f64],
+    r2: usize,
+    i0: usize,
+    acc: &mut [f64],
+) {
+    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sparse_rows_times_avx2(
+    mat: &Matrices,
+    val: &[f64],
+    xt: &[f64],
+    r2: usize,
+    i0: usize,
+    acc: &mut [f64],
+) {
+    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+}
+
+/// Reals of a row handled at once in [`sparse_rows_times_portable`]: a chunk's sums stay in
+/// registers over all the row's entries (two AVX-512 registers).
+const APPLY_LANES: usize = 16;
+
+#[inline(always)]
+fn sparse_rows_times_portable(
+    mat: &Matrices,
+    val: &[f64],
+    xt: &[f64],
+    r2: usize,
+    i0: usize,
+    acc: &mut [f64],
+) {
+    for (k, out) in acc.chunks_exact_mut(r2.max(1)).enumerate() {
+        let i = i0 + k;
+        let entries = mat.col_ptr[i]..mat.col_ptr[i + 1];
+        let mut c = 0;
+        while c + APPLY_LANES <= r2 {
+            let mut s = [0.0f64; APPLY_LANES];
+            for idx in entries.clone() {
+                let a = val[idx];
+                let at = mat.row_idx[idx] * r2 + c;
+                let src = &xt[at..at + APPLY_LANES];
+                for t in 0..APPLY_LANES {
+                    s[t] += a * src[t];
+                }
+            }
+            out[c..c + APPLY_LANES].copy_from_slice(&s);
+            c += APPLY_LANES;
+        }
+        if c < r2 {
+            let rest = &mut out[c..];
+            rest.fill(0.0);
+            for idx in entries {
+                let a = val[idx];
+                let at = mat.row_idx[idx] * r2 + c;
+                for (o, v) in rest.iter_mut().zip(&xt[at..at + r2 - c]) {
+                    *o += a * v;
+                }
+            }
+        }
+    }
 }
 
 /// Largest block a stagnating iteration may grow to: [`AUTO_MAX_BLOCK`] unless the user set
