@@ -29,9 +29,31 @@ fn small_eigen(g: &Mat<c64>, hermitian: bool) -> Result<(Vec<c64>, Mat<c64>)> {
         let vals = (0..k).map(|i| c64::new(e.S()[i].re, 0.0)).collect();
         Ok((vals, e.U().to_owned()))
     } else {
-        let e = g.eigen().map_err(fail)?;
-        let vals = (0..k).map(|i| e.S()[i]).collect();
-        Ok((vals, e.U().to_owned()))
+        // on one thread: faer's parallel eigensolver is slower at these sizes (one core
+        // against two, 60 against 87 ms at k = 264, 137 against 190 at 396, 856 against
+        // 1,002 at 792)
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::evd::{evd_cplx, evd_scratch, ComputeEigenvectors};
+        let mut u = Mat::<c64>::zeros(k, k);
+        let mut vals = faer::diag::Diag::<c64>::zeros(k);
+        let scratch = evd_scratch::<c64>(
+            k,
+            ComputeEigenvectors::No,
+            ComputeEigenvectors::Yes,
+            Par::Seq,
+            Default::default(),
+        );
+        evd_cplx(
+            g.as_ref(),
+            vals.as_mut(),
+            None,
+            Some(u.as_mut()),
+            Par::Seq,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+            Default::default(),
+        )
+        .map_err(fail)?;
+        Ok(((0..k).map(|i| vals[i]).collect(), u))
     }
 }
 
