@@ -22,6 +22,7 @@
 pub mod analysis;
 pub mod bloch;
 pub mod error;
+mod fill;
 pub mod finite;
 pub mod io;
 pub mod model;

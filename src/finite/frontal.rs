@@ -665,44 +665,6 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
     }
 }
 
-/// A raw pointer that may cross threads (for [`zeros_filled_in_parallel`]'s disjoint columns).
-#[derive(Clone, Copy)]
-struct SharedPtr<T>(*mut T);
-// SAFETY: only used to write disjoint columns of one allocation from rayon tasks
-unsafe impl<T: Send> Send for SharedPtr<T> {}
-unsafe impl<T: Send> Sync for SharedPtr<T> {}
-
-/// `Mat::zeros(nrows, ncols)` with large matrices written by all threads (the page faults of
-/// the first touch are the cost: see [`crate::finite::pool::PAR_FILL_MIN`]).
-fn zeros_filled_in_parallel<T: ComplexField + Copy + Send + Sync>(
-    nrows: usize,
-    ncols: usize,
-) -> Mat<T> {
-    if nrows * ncols < crate::finite::pool::PAR_FILL_MIN {
-        return Mat::zeros(nrows, ncols);
-    }
-    let mut m = Mat::<T>::with_capacity(nrows, ncols);
-    let stride = m.col_stride();
-    assert!(
-        stride >= nrows as isize,
-        "column stride below the row count"
-    );
-    let ptr = SharedPtr(m.as_ptr_mut());
-    let zero = T::zero_impl();
-    (0..ncols).into_par_iter().with_min_len(16).for_each(|j| {
-        let p = ptr;
-        for i in 0..nrows {
-            // SAFETY: within the capacity reserved above (column j of ncols, row i of
-            // nrows, stride >= nrows); each column is written by one task only
-            unsafe { p.0.offset(j as isize * stride + i as isize).write(zero) };
-        }
-    });
-    // SAFETY: every entry of the nrows x ncols matrix was initialised above, within the
-    // capacity
-    unsafe { m.set_dims(nrows, ncols) };
-    m
-}
-
 impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
     /// b x b F22 (lower triangle), from the original entries of the own columns and the
@@ -723,7 +685,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         // the pivot columns become the factor (kept: fresh, exact storage); F22 is consumed
         // by the parent
         pool.reserve(f * a);
-        let mut p = zeros_filled_in_parallel::<T>(f, a);
+        let mut p = crate::fill::zeros::<T>(f, a);
         let mut f22 = pool.lower_zeros(b);
         for (lp, &sp) in nd.own.iter().enumerate() {
             for cj in 0..6 {
@@ -761,7 +723,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
                     }
                 }
             };
-        let parallel = f * f >= crate::finite::pool::PAR_FILL_MIN;
+        let parallel = f * f >= crate::fill::PAR_FILL_MIN;
         for (c, u) in updates {
             let cb = &ord.nodes[*c].bnd;
             let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();

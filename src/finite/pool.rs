@@ -54,29 +54,6 @@ impl<T: Copy> Dense<T> {
     }
 }
 
-/// Entries from which a buffer is filled by all threads. The first write to fresh memory is a
-/// page fault per page, in which the kernel clears it (about 1.5-2 GB/s on one thread of the
-/// benchmarks' VM): on one thread a top front of FCC 8^3 (38 MB) took 20 ms to allocate.
-pub const PAR_FILL_MIN: usize = 1 << 18;
-
-/// `len` copies of `value`, written by all threads when `len` >= [`PAR_FILL_MIN`].
-pub fn filled<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
-    if len < PAR_FILL_MIN {
-        return vec![value; len];
-    }
-    let mut v = Vec::with_capacity(len);
-    v.spare_capacity_mut()[..len]
-        .par_chunks_mut(1 << 14)
-        .for_each(|c| {
-            for x in c {
-                x.write(value);
-            }
-        });
-    // SAFETY: the first `len` entries were initialised just above, within the capacity
-    unsafe { v.set_len(len) };
-    v
-}
-
 /// Bytes of `len` values of T.
 fn bytes<T>(len: usize) -> usize {
     len.saturating_mul(std::mem::size_of::<T>())
@@ -146,7 +123,7 @@ impl<T: Copy + Send + Sync> Pool<T> {
         if reused {
             let zero = self.zero;
             let cols = m.data[..n * n].par_chunks_mut(n.max(1)).enumerate();
-            if n * n >= PAR_FILL_MIN {
+            if n * n >= crate::fill::PAR_FILL_MIN {
                 cols.for_each(|(j, c)| c[j..].fill(zero));
             } else {
                 for j in 0..n {
@@ -204,7 +181,7 @@ impl<T: Copy + Send + Sync> Pool<T> {
             }
             None => (
                 Dense {
-                    data: filled(len, self.zero),
+                    data: crate::fill::filled(len, self.zero),
                     nrows,
                     ncols,
                 },

@@ -629,7 +629,7 @@ fn fresh_block(
 /// Reallocates the basis V (its first `nv` columns kept) and H (its first `nv` x `k` block
 /// kept) for a subspace of `cap` columns.
 fn enlarge(v: &mut Mat<c64>, h: &mut Mat<c64>, nv: usize, k: usize, cap: usize) {
-    let mut v2 = Mat::<c64>::zeros(v.nrows(), cap);
+    let mut v2 = crate::fill::zeros::<c64>(v.nrows(), cap);
     v2.as_mut()
         .subcols_mut(0, nv)
         .copy_from(v.as_ref().subcols(0, nv));
@@ -704,7 +704,7 @@ pub fn block_krylov_schur(
     let b0 = b;
     let mut cap = opts.max_dim.max(3 * b).min(space);
     let mut rng = Rng(opts.seed | 1);
-    let mut v = Mat::<c64>::zeros(dim, cap);
+    let mut v = crate::fill::zeros::<c64>(dim, cap);
     let mut h = Mat::<c64>::zeros(cap, cap);
     let mut start = random_block(dim, b, &mut rng, opts.real_start);
     // a subspace as large as the space of rank < dim must start inside it (the operator's
