@@ -104,7 +104,7 @@ fn bloch_field(positions: &[[f64; 3]], k: [f64; 3], amp: &[C64; 6]) -> Vec<[C64;
         .collect()
 }
 
-fn dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
+pub(crate) fn dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (0..6).map(|i| x[i].conj() * y[i]).sum::<C64>())
@@ -127,7 +127,7 @@ fn normalize_field(v: &mut [[C64; 6]]) {
 /// clusters need no singular solve. Built once per cluster: rebuilding it for every Bloch
 /// wave made `validate` cubic in the cluster size (the 774 zeros of FCC 4^3 at rK = 0 took
 /// more than 300 s).
-fn span_basis(vs: &[&[[C64; 6]]]) -> Result<Vec<Vec<[C64; 6]>>> {
+pub(crate) fn span_basis(vs: &[&[[C64; 6]]]) -> Result<Vec<Vec<[C64; 6]>>> {
     let mut basis: Vec<Vec<[C64; 6]>> = Vec::new();
     for v in vs {
         let mut q: Vec<[C64; 6]> = v.to_vec();

@@ -443,10 +443,6 @@ pub struct CloudPoint {
     pub vector: Vec<[C64; 6]>,
 }
 
-/// Members of a cluster whose M-weighted remainder after Gram-Schmidt is below this share of
-/// their norm repeat an earlier vector (defective double roots share one).
-const CLOUD_RANK: f64 = 1e-8;
-
 /// Relative difference of two weights below which they tie (their rounding is about 1e-15).
 const CLOUD_TIE: f64 = 1e-9;
 
@@ -520,7 +516,7 @@ pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<Clo
             let vectors: Vec<&[[C64; 6]]> = members.iter().map(|&j| &modes[j].vector[..]).collect();
             mass_orthonormal_basis(&vectors, &sqrt_mass)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let fields: Vec<&[[C64; 6]]> = bases.iter().flatten().map(|f| &f[..]).collect();
     let amps = amplitudes(&fields, pos, &ks);
     let mut points: Vec<Option<CloudPoint>> = vec![None; modes.len()];
@@ -549,44 +545,22 @@ pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<Clo
     Ok(points.into_iter().flatten().collect())
 }
 
-fn field_dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (0..6).map(|t| x[t].conj() * y[t]).sum::<C64>())
-        .sum()
-}
-
 /// An orthonormal basis of the span of `vectors` in the mass-weighted fields sqrt(M) U, where
-/// the weight's M-norm is the plain one (Gram-Schmidt twice; repeated vectors are dropped).
-fn mass_orthonormal_basis(vectors: &[&[[C64; 6]]], sqrt_mass: &[f64; 6]) -> Vec<Vec<[C64; 6]>> {
-    let mut basis: Vec<Vec<[C64; 6]>> = Vec::new();
-    for v in vectors {
-        let mut f: Vec<[C64; 6]> = v
-            .iter()
-            .map(|u| std::array::from_fn(|t| u[t] * sqrt_mass[t]))
-            .collect();
-        let norm0 = field_dot(&f, &f).re.sqrt();
-        for _ in 0..2 {
-            for b in &basis {
-                let c = field_dot(b, &f);
-                for (x, y) in f.iter_mut().zip(b) {
-                    for t in 0..6 {
-                        x[t] -= c * y[t];
-                    }
-                }
-            }
-        }
-        let norm = field_dot(&f, &f).re.sqrt();
-        if norm > CLOUD_RANK * norm0 && norm > 0.0 {
-            for x in f.iter_mut() {
-                for c in x.iter_mut() {
-                    *c /= norm;
-                }
-            }
-            basis.push(f);
-        }
-    }
-    basis
+/// the weight's M-norm is the plain one (repeated vectors are dropped).
+fn mass_orthonormal_basis(
+    vectors: &[&[[C64; 6]]],
+    sqrt_mass: &[f64; 6],
+) -> Result<Vec<Vec<[C64; 6]>>> {
+    let scaled: Vec<Vec<[C64; 6]>> = vectors
+        .iter()
+        .map(|v| {
+            v.iter()
+                .map(|u| std::array::from_fn(|t| u[t] * sqrt_mass[t]))
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&[[C64; 6]]> = scaled.iter().map(|v| &v[..]).collect();
+    crate::analysis::projection::span_basis(&refs)
 }
 
 /// Amplitudes c(k) = (1/N) sum_p f(p) exp(+j k.X_p) of every field at every grid k, indexed
@@ -720,7 +694,7 @@ fn standing_waves(
                 })
             })
             .collect();
-        let nv = field_dot(&v, &v).re.sqrt();
+        let nv = crate::analysis::projection::dot(&v, &v).re.sqrt();
         for x in v.iter_mut() {
             for c in x.iter_mut() {
                 *c /= nv;
