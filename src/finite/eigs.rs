@@ -419,7 +419,14 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
         .for_each(|(t, mut rows)| {
             let i0 = t * APPLY_ROWS;
             let mut acc = vec![0.0f64; rows.nrows() * r2];
-            sparse_rows_times(mat, val, &xt, r2, i0, &mut acc);
+            let p = RowsTimes {
+                mat,
+                val,
+                xt: &xt,
+                r2,
+                i0,
+            };
+            sparse_rows_times(p, &mut acc);
             for k in 0..rows.nrows() {
                 for j in 0..r {
                     rows[(k, j)] = c64::new(acc[k * r2 + 2 * j], acc[k * r2 + 2 * j + 1]);
@@ -429,56 +436,46 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     y
 }
 
-/// Rows i0.. of A X into `acc` (row-major, `r2` reals per row; X row-major in `xt`), with
-/// the widest vector instructions the CPU has: the loop is the same, compiled for AVX-512 or
-/// AVX2 where they are detected at run time (the portable build has SSE2 only, two reals per
-/// instruction). Additions in the same order everywhere, so the results are identical.
-fn sparse_rows_times(
-    mat: &Matrices,
-    val: &[f64],
-    xt: &[f64],
+/// A X for a block of rows: A's pattern `mat` with values `val`, X row-major as `r2` reals
+/// per row in `xt`, rows from `i0`.
+#[derive(Clone, Copy)]
+struct RowsTimes<'a> {
+    mat: &'a Matrices,
+    val: &'a [f64],
+    xt: &'a [f64],
     r2: usize,
     i0: usize,
-    acc: &mut [f64],
-) {
+}
+
+/// The rows of `p` into `acc` (row-major, `r2` reals per row), with the widest vector
+/// instructions the CPU has: the loop is the same, compiled for AVX-512 or AVX2 where they are
+/// detected at run time (the portable build has SSE2 only, two reals per instruction).
+/// Additions in the same order everywhere, so the results are identical.
+fn sparse_rows_times(p: RowsTimes<'_>, acc: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (detected just above)
-            return unsafe { sparse_rows_times_avx512(mat, val, xt, r2, i0, acc) };
+            return unsafe { sparse_rows_times_avx512(p, acc) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (detected just above)
-            return unsafe { sparse_rows_times_avx2(mat, val, xt, r2, i0, acc) };
+            return unsafe { sparse_rows_times_avx2(p, acc) };
         }
     }
-    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+    sparse_rows_times_portable(p, acc)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn sparse_rows_times_avx512(
-    mat: &Matrices,
-    val: &[f64],
-    xt: &[f64],
-    r2: usize,
-    i0: usize,
-    acc: &mut [f64],
-) {
-    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+fn sparse_rows_times_avx512(p: RowsTimes<'_>, acc: &mut [f64]) {
+    sparse_rows_times_portable(p, acc)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn sparse_rows_times_avx2(
-    mat: &Matrices,
-    val: &[f64],
-    xt: &[f64],
-    r2: usize,
-    i0: usize,
-    acc: &mut [f64],
-) {
-    sparse_rows_times_portable(mat, val, xt, r2, i0, acc)
+fn sparse_rows_times_avx2(p: RowsTimes<'_>, acc: &mut [f64]) {
+    sparse_rows_times_portable(p, acc)
 }
 
 /// Reals of a row handled at once in [`sparse_rows_times_portable`]: a chunk's sums stay in
@@ -486,14 +483,14 @@ fn sparse_rows_times_avx2(
 const APPLY_LANES: usize = 16;
 
 #[inline(always)]
-fn sparse_rows_times_portable(
-    mat: &Matrices,
-    val: &[f64],
-    xt: &[f64],
-    r2: usize,
-    i0: usize,
-    acc: &mut [f64],
-) {
+fn sparse_rows_times_portable(p: RowsTimes<'_>, acc: &mut [f64]) {
+    let RowsTimes {
+        mat,
+        val,
+        xt,
+        r2,
+        i0,
+    } = p;
     for (k, out) in acc.chunks_exact_mut(r2.max(1)).enumerate() {
         let i = i0 + k;
         let entries = mat.col_ptr[i]..mat.col_ptr[i + 1];
