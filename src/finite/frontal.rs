@@ -872,15 +872,23 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         }
         let pos = &self.ord.pos;
         let par = faer::get_global_parallelism();
-        let mut w = vec![T::zero_impl(); n * r];
-        w.par_chunks_mut(6 * r).enumerate().for_each(|(p, chunk)| {
-            let v = self.inv_pos[p];
-            for k in 0..6 {
-                for j in 0..r {
-                    chunk[k * r + j] = rhs[(6 * v + k, j)];
+        // the right-hand sides in elimination order, row-major per sphere: written once by
+        // the gather (no zeros first: their first touch was a third of the gather's time)
+        let mut w = Vec::with_capacity(n * r);
+        w.spare_capacity_mut()[..n * r]
+            .par_chunks_mut(6 * r)
+            .enumerate()
+            .for_each(|(p, chunk)| {
+                let v = self.inv_pos[p];
+                for k in 0..6 {
+                    for j in 0..r {
+                        chunk[k * r + j].write(rhs[(6 * v + k, j)]);
+                    }
                 }
-            }
-        });
+            });
+        // SAFETY: the chunks of 6 r partition the n r entries (n is 6 per sphere) and the
+        // gather wrote every entry of every chunk (k < 6, j < r)
+        unsafe { w.set_len(n * r) };
         for &root in &self.roots {
             let nd = &self.ord.nodes[root];
             let (lo, end) = (nd.lo, nd.start + nd.own.len());
