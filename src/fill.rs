@@ -58,7 +58,9 @@ pub fn zeros<T: ComplexField + Copy + Send + Sync>(nrows: usize, ncols: usize) -
         }
     });
     // SAFETY: every entry of the nrows x ncols matrix was initialised above, within the
-    // capacity
+    // capacity reserved for exactly these dimensions (faer's own `Mat::from_fn` fills a
+    // matrix up to its capacity the same way; `set_dims`'s "nrows < row_capacity" is meant
+    // as <=)
     unsafe { m.set_dims(nrows, ncols) };
     m
 }
