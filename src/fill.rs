@@ -64,3 +64,35 @@ pub fn zeros<T: ComplexField + Copy + Send + Sync>(nrows: usize, ncols: usize) -
     unsafe { m.set_dims(nrows, ncols) };
     m
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::c64;
+
+    #[test]
+    fn zeros_are_zeros_of_the_asked_shape_on_both_sides_of_the_threshold() {
+        for (r, c) in [(7, 5), (1000, 300), (513, 517)] {
+            let m = zeros::<c64>(r, c);
+            assert_eq!((m.nrows(), m.ncols()), (r, c));
+            assert!((0..c).all(|j| (0..r).all(|i| m[(i, j)] == c64::new(0.0, 0.0))));
+        }
+        const { assert!(1000 * 300 >= PAR_FILL_MIN && 7 * 5 < PAR_FILL_MIN) };
+        // the parallel path's matrix behaves as any other: a product with it
+        let mut m = zeros::<f64>(700, 400);
+        m[(699, 399)] = 2.0;
+        let v = Mat::<f64>::from_fn(400, 1, |i, _| i as f64);
+        let y = &m * &v;
+        assert_eq!(y[(699, 0)], 798.0);
+        assert_eq!(y[(0, 0)], 0.0);
+    }
+
+    #[test]
+    fn filled_has_its_value_everywhere() {
+        for len in [0, 10, PAR_FILL_MIN + 3] {
+            let v = filled(len, 2.5f64);
+            assert_eq!(v.len(), len);
+            assert!(v.iter().all(|&x| x == 2.5));
+        }
+    }
+}
