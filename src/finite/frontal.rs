@@ -624,7 +624,7 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
         let nd = &ord.nodes[i];
         let a = 6 * nd.own.len();
         let b = 6 * nd.bnd.len();
-        let (mut p, mut f22) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool);
+        let (mut p, mut f22) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool, par);
         if a == 0 {
             return Ok((NodeNum::Empty, (b > 0).then_some(f22), 0, false));
         }
@@ -649,7 +649,7 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
             // by one front's columns per fallback, which only makes it free buffers sooner
             drop(p);
             pool.recycle(f22);
-            let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool);
+            let (p0, f0) = FrontalLu::assemble(ord, i, mat, val, updates, loc, pool, par);
             f22 = f0;
             let f11 = Mat::<T>::from_fn(a, a, |r, c| if r >= c { p0[(r, c)] } else { p0[(c, r)] });
             let lu = f11.partial_piv_lu();
@@ -668,7 +668,9 @@ impl<T: ComplexField + Copy + Send + Sync> FactorContext<'_, T> {
 impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
     /// Assembles front `i`: the f x a panel [F11; F21] (lower triangle of F11) and the
     /// b x b F22 (lower triangle), from the original entries of the own columns and the
-    /// children's update matrices (extend-add). `loc` maps spheres to front positions.
+    /// children's update matrices (extend-add). `loc` maps spheres to front positions. Unless
+    /// `par` is sequential, a large front is zeroed and extend-added by all threads.
+    #[allow(clippy::too_many_arguments)]
     fn assemble(
         ord: &Ordering,
         i: usize,
@@ -677,6 +679,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         updates: &[(usize, Dense<T>)],
         loc: &[usize],
         pool: &Pool<T>,
+        par: Par,
     ) -> (Mat<T>, Dense<T>) {
         let nd = &ord.nodes[i];
         let a = 6 * nd.own.len();
@@ -685,7 +688,13 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         // the pivot columns become the factor (kept: fresh, exact storage); F22 is consumed
         // by the parent
         pool.reserve(f * a);
-        let mut p = crate::fill::zeros::<T>(f, a);
+        // a large front on all threads (unless this subtree runs beside its sibling)
+        let parallel = !matches!(par, Par::Seq) && f * f >= crate::fill::PAR_FILL_MIN;
+        let mut p = if parallel {
+            crate::fill::zeros::<T>(f, a)
+        } else {
+            Mat::<T>::zeros(f, a)
+        };
         let mut f22 = pool.lower_zeros(b);
         for (lp, &sp) in nd.own.iter().enumerate() {
             for cj in 0..6 {
@@ -723,7 +732,6 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
                     }
                 }
             };
-        let parallel = f * f >= crate::fill::PAR_FILL_MIN;
         for (c, u) in updates {
             let cb = &ord.nodes[*c].bnd;
             let cm: Vec<usize> = cb.iter().map(|&v| 6 * loc[v]).collect();
