@@ -188,6 +188,33 @@ fn free_block_cloud_is_independent_of_the_cluster_basis() {
     eprintln!("largest change of a weight under mixing: {moved:.1e}");
 }
 
+/// A frictionless free block (rK = rD = 0) has a zero cluster of hundreds of roots (free
+/// rotations, a double root each): its span is too large to rotate and is described direction
+/// by direction, so every mode still gets its point. Rotating it as a whole took 19 s on this
+/// block (0.2 s now) and more than 300 s and 4.5 GB on FCC 3^3 through `validate` (1 s now).
+#[test]
+fn free_block_cloud_describes_a_huge_zero_cluster_direction_by_direction() {
+    let law = ContactLaw::nondimensional(0.05, 0.0, 0.0).unwrap();
+    let m = Model::new(Lattice::fcc(), law, 0.4).unwrap();
+    let block = Block::uniform(&m.lattice, [2, 2, 2], Boundary::Free).unwrap();
+    let mat = Matrices::assemble(&block, &m);
+    let opts = ModeOptions {
+        target: 0.0,
+        nev: 220,
+        ..Default::default()
+    };
+    let sol = solve_modes(&mat, &opts, |_| {}).unwrap();
+    let zero_cluster = sol
+        .modes
+        .iter()
+        .filter(|md| md.cluster == sol.modes[0].cluster)
+        .count();
+    assert!(zero_cluster > 48, "zero cluster of {zero_cluster} only");
+    let pts = cloud(&m, &block, &sol).unwrap();
+    assert_eq!(pts.len(), sol.modes.len());
+    assert!(pts.iter().all(|p| (0.0..=1.0).contains(&p.weight)));
+}
+
 /// RK4 on M u'' + D u' + K u = 0 from Re of a computed mode gives back the modal w to the
 /// scheme's own accuracy, with 4th-order convergence.
 #[test]

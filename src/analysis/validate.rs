@@ -443,6 +443,11 @@ pub struct CloudPoint {
     pub vector: Vec<[C64; 6]>,
 }
 
+/// Largest cluster span that [`cloud`] rotates: the greedy rotation's cost grows as the cube
+/// of the span (times the grid), so a larger one (a frictionless block's hundreds of zeros)
+/// has each of its Gram-Schmidt directions described on its own, unrotated.
+const CLOUD_MAX_ROTATE: usize = 24;
+
 /// Relative difference of two weights below which they tie (their rounding is about 1e-15).
 const CLOUD_TIE: f64 = 1e-9;
 
@@ -455,7 +460,7 @@ const CLOUD_TIE: f64 = 1e-9;
 /// with the largest weight at any k (the top eigenvector of the span's weight matrix at that k),
 /// the next the same within the rest of the span, and so on; ties between equivalent k go to
 /// the first in the grid. The points then depend on the span only, and a singleton's point is
-/// its own dominant wave.
+/// its own dominant wave. Spans of more than [`CLOUD_MAX_ROTATE`] directions are not rotated.
 pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<CloudPoint>> {
     use crate::analysis::projection::{fold, refined_grid};
     let ks = refined_grid(&model.lattice, block, 2)?;
@@ -523,7 +528,24 @@ pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<Clo
     let mut first = 0;
     for (members, basis) in clusters.iter().zip(&bases) {
         let r = basis.len();
-        let waves = standing_waves(basis, &amps, first, &sqrt_mass, &minus, pos.len())?;
+        let waves = if r <= CLOUD_MAX_ROTATE {
+            standing_waves(basis, &amps, first, &sqrt_mass, &minus, pos.len())?
+        } else {
+            // each direction of the span on its own
+            let mut each = Vec::with_capacity(r);
+            for (t, b) in basis.iter().enumerate() {
+                let one = std::slice::from_ref(b);
+                each.extend(standing_waves(
+                    one,
+                    &amps,
+                    first + t,
+                    &sqrt_mass,
+                    &minus,
+                    pos.len(),
+                )?);
+            }
+            each
+        };
         first += r;
         for (t, &j) in members.iter().enumerate() {
             let StandingWave {
@@ -612,44 +634,39 @@ fn standing_waves(
     sites: usize,
 ) -> Result<Vec<StandingWave>> {
     use faer::{c64, Mat};
-    let zero = C64::new(0.0, 0.0);
     let r = basis.len();
     if r == 0 {
         return Err(crate::error::Error::Numerical(
             "a cluster of zero vectors has no plane-wave spectrum".into(),
         ));
     }
-    let n = sites as f64;
+    let scale = (sites as f64).sqrt();
     let nk = minus.len();
-    // the span's weight matrix at k with its partner -k: a^H A a is the weight of sum a_i b_i
-    let weight_matrix = |ki: usize| -> Mat<c64> {
-        Mat::<c64>::from_fn(r, r, |i, j| {
-            let mut s = zero;
-            let mut add = |kk: usize| {
-                for t in 0..6 {
-                    s += amps[kk][first + i][t].conj() * amps[kk][first + j][t];
-                }
-            };
-            add(ki);
-            if minus[ki] != ki {
-                add(minus[ki]);
-            }
-            c64::new(n * s.re, n * s.im)
-        })
+    // C Z for the amplitudes C at k and its partner -k (6 or 12 rows, scaled by sqrt N): the
+    // span's weight matrix there is (C Z)^H (C Z), of which a^H (.) a is the weight of
+    // sum_i (Z a)_i b_i
+    let projected = |ki: usize, z: &Mat<c64>| -> Mat<c64> {
+        let ks: &[usize] = if minus[ki] != ki {
+            &[ki, minus[ki]]
+        } else {
+            &[ki]
+        };
+        let c = Mat::<c64>::from_fn(6 * ks.len(), r, |row, i| {
+            let v = amps[ks[row / 6]][first + i][row % 6] * scale;
+            c64::new(v.re, v.im)
+        });
+        c * z
     };
-    let full: Vec<Mat<c64>> = (0..nk).into_par_iter().map(weight_matrix).collect();
     // greedy rotation in coefficient space; z: an orthonormal basis of what is left
     let mut z = Mat::<c64>::identity(r, r);
     let mut out = Vec::with_capacity(r);
     let fail = |e| crate::error::Error::Numerical(format!("cluster rotation eigensolver: {e:?}"));
     while z.ncols() > 0 {
         let left = z.ncols();
-        let reduced: Vec<Mat<c64>> = full.iter().map(|a| z.adjoint() * a * &z).collect();
-        // the top eigenvalue is at most the trace: try the k of largest trace first
-        let mut order: Vec<(usize, f64)> = reduced
-            .iter()
-            .enumerate()
-            .map(|(ki, a)| (ki, (0..left).map(|i| a[(i, i)].re).sum::<f64>()))
+        // the top eigenvalue is at most the trace, |C Z|_F^2: try the k of largest trace first
+        let mut order: Vec<(usize, f64)> = (0..nk)
+            .into_par_iter()
+            .map(|ki| (ki, projected(ki, &z).squared_norm_l2()))
             .collect();
         order.sort_by(|a, b| b.1.total_cmp(&a.1));
         let mut best: Option<(usize, f64, Mat<c64>)> = None;
@@ -660,7 +677,8 @@ fn standing_waves(
             {
                 break;
             }
-            let a = &reduced[ki];
+            let cz = projected(ki, &z);
+            let a = cz.adjoint() * &cz;
             let h = Mat::<c64>::from_fn(left, left, |i, j| (a[(i, j)] + a[(j, i)].conj()) * 0.5);
             let e = h.self_adjoint_eigen(faer::Side::Lower).map_err(fail)?;
             let top = (0..left)
