@@ -104,14 +104,14 @@ fn bloch_field(positions: &[[f64; 3]], k: [f64; 3], amp: &[C64; 6]) -> Vec<[C64;
         .collect()
 }
 
-pub(crate) fn dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
+fn dot(a: &[[C64; 6]], b: &[[C64; 6]]) -> C64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (0..6).map(|i| x[i].conj() * y[i]).sum::<C64>())
         .sum()
 }
 
-fn normalize_field(v: &mut [[C64; 6]]) {
+pub(crate) fn normalize_field(v: &mut [[C64; 6]]) {
     let n = dot(v, v).re.sqrt();
     if n > 0.0 {
         for u in v.iter_mut() {
@@ -336,6 +336,25 @@ fn rotate_cluster(
     Ok((out, ok))
 }
 
+/// The modes of each cluster (by cluster id), clusters in order of their first member.
+pub(crate) fn group_clusters(ids: &[usize]) -> Vec<Vec<usize>> {
+    let mut done = vec![false; ids.len()];
+    let mut out = Vec::new();
+    for i in 0..ids.len() {
+        if done[i] {
+            continue;
+        }
+        let members: Vec<usize> = (i..ids.len())
+            .filter(|&j| !done[j] && ids[j] == ids[i])
+            .collect();
+        for &j in &members {
+            done[j] = true;
+        }
+        out.push(members);
+    }
+    out
+}
+
 /// Projects modes (grouped into clusters) onto the plane-wave grid. With `rotate`, each cluster
 /// of more than one mode is rotated into pure Bloch waves (periodic blocks).
 pub fn project_modes(
@@ -357,17 +376,7 @@ pub fn project_modes(
         mass,
     };
     let mut out = Vec::new();
-    let mut done = vec![false; omegas.len()];
-    for i in 0..omegas.len() {
-        if done[i] {
-            continue;
-        }
-        let members: Vec<usize> = (i..omegas.len())
-            .filter(|&j| !done[j] && clusters[j] == clusters[i])
-            .collect();
-        for &j in &members {
-            done[j] = true;
-        }
+    for members in group_clusters(clusters) {
         if !rotate || members.len() == 1 {
             for &j in &members {
                 let (ki, w) = dominant(&spectrum(pos, mass, &vectors[j], &ks));

@@ -501,20 +501,8 @@ pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<Clo
         .collect();
     let sqrt_mass = model.mass_diagonal().map(f64::sqrt);
     let modes = &sol.modes;
-    let mut clusters: Vec<Vec<usize>> = Vec::new();
-    let mut done = vec![false; modes.len()];
-    for i in 0..modes.len() {
-        if done[i] {
-            continue;
-        }
-        let members: Vec<usize> = (i..modes.len())
-            .filter(|&j| !done[j] && modes[j].cluster == modes[i].cluster)
-            .collect();
-        for &j in &members {
-            done[j] = true;
-        }
-        clusters.push(members);
-    }
+    let ids: Vec<usize> = modes.iter().map(|m| m.cluster).collect();
+    let clusters = crate::analysis::projection::group_clusters(&ids);
     let bases: Vec<Vec<Vec<[C64; 6]>>> = clusters
         .iter()
         .map(|members| {
@@ -634,12 +622,8 @@ fn standing_waves(
     sites: usize,
 ) -> Result<Vec<StandingWave>> {
     use faer::{c64, Mat};
+    // nonempty: span_basis refuses a cluster without nonzero vectors
     let r = basis.len();
-    if r == 0 {
-        return Err(crate::error::Error::Numerical(
-            "a cluster of zero vectors has no plane-wave spectrum".into(),
-        ));
-    }
     let scale = (sites as f64).sqrt();
     let nk = minus.len();
     // C Z for the amplitudes C at k and its partner -k (6 or 12 rows, scaled by sqrt N): the
@@ -712,12 +696,7 @@ fn standing_waves(
                 })
             })
             .collect();
-        let nv = crate::analysis::projection::dot(&v, &v).re.sqrt();
-        for x in v.iter_mut() {
-            for c in x.iter_mut() {
-                *c /= nv;
-            }
-        }
+        crate::analysis::projection::normalize_field(&mut v);
         out.push(StandingWave {
             k_index: ki,
             weight: lam.clamp(0.0, 1.0),

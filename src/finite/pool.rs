@@ -122,9 +122,11 @@ impl<T: Copy + Send + Sync> Pool<T> {
         let (mut m, reused) = self.take(n, n);
         if reused {
             let zero = self.zero;
-            let cols = m.data[..n * n].par_chunks_mut(n.max(1)).enumerate();
             if n * n >= crate::fill::PAR_FILL_MIN {
-                cols.for_each(|(j, c)| c[j..].fill(zero));
+                m.data[..n * n]
+                    .par_chunks_mut(n)
+                    .enumerate()
+                    .for_each(|(j, c)| c[j..].fill(zero));
             } else {
                 for j in 0..n {
                     m.data[j * n + j..(j + 1) * n].fill(zero);
