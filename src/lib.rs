@@ -27,5 +27,6 @@ pub mod finite;
 pub mod io;
 pub mod model;
 pub mod qep;
+mod tall;
 
 pub use error::{Error, Result};

@@ -673,11 +673,11 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
             reals.push((l, x6));
         }
     }
-    if refine && (modes.len() * 2 + reals.len() != 12 || reals.len() % 2 != 0) {
+    if refine && (modes.len() * 2 + reals.len() != 12 || !reals.len().is_multiple_of(2)) {
         // refinement merged or split roots: fall back to the unrefined linearisation
         return dense_path(q, false);
     }
-    if modes.len() * 2 + reals.len() != 12 || reals.len() % 2 != 0 {
+    if modes.len() * 2 + reals.len() != 12 || !reals.len().is_multiple_of(2) {
         return Err(Error::Numerical(format!(
             "dense path at k = {:?}: {} complex pairs and {} real roots do not make 12 roots",
             q.k,

@@ -361,20 +361,10 @@ fn gram(v: MatRef<'_, c64>, w: MatRef<'_, c64>) -> Mat<c64> {
     acc.adjoint().to_owned()
 }
 
-/// W += alpha V C, row chunks in parallel.
+/// W += alpha V C, row chunks in parallel (reading V in place where the CPU allows:
+/// [`crate::tall`]).
 fn add_mul(w: MatMut<'_, c64>, v: MatRef<'_, c64>, c: MatRef<'_, c64>, alpha: f64) {
-    w.par_row_chunks_mut(CHUNK)
-        .zip(v.par_row_chunks(CHUNK))
-        .for_each(|(wc, vc)| {
-            faer::linalg::matmul::matmul(
-                wc,
-                faer::Accum::Add,
-                vc,
-                c,
-                c64::new(alpha, 0.0),
-                Par::Seq,
-            );
-        });
+    crate::tall::add_tall_times_small(w, v, c, alpha, faer::get_global_parallelism());
 }
 
 /// V C, row chunks in parallel.
