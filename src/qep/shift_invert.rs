@@ -327,6 +327,14 @@ fn col_norm(a: MatRef<'_, c64>, j: usize) -> f64 {
         .sqrt()
 }
 
+/// The norms of all columns of `a`, columns in parallel.
+fn col_norms(a: MatRef<'_, c64>) -> Vec<f64> {
+    (0..a.ncols())
+        .into_par_iter()
+        .map(|j| col_norm(a, j))
+        .collect()
+}
+
 /// Rows per chunk of the tall-skinny products below.
 const CHUNK: usize = 4096;
 
@@ -420,21 +428,23 @@ fn compress_basis(mut v: MatMut<'_, c64>, k: usize, z: MatRef<'_, c64>, bb: usiz
     });
 }
 
-/// Orthogonalises `w` against `v` and returns the coefficients: block classical Gram-Schmidt
-/// with a second pass unless every column kept at least 1/sqrt(2) of its norm (DGKS test).
-fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>) -> Mat<c64> {
+/// Orthogonalises `w` (whose column norms are `before`) against `v` and returns the
+/// coefficients: block classical Gram-Schmidt with a second pass unless every column kept at
+/// least 1/sqrt(2) of its norm (DGKS test).
+fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>, before: &[f64]) -> Mat<c64> {
     let mut coef = Mat::<c64>::zeros(v.ncols(), w.ncols());
     if v.ncols() == 0 {
         return coef;
     }
-    let before: Vec<f64> = (0..w.ncols()).map(|j| col_norm(w.as_ref(), j)).collect();
     for pass in 0..2 {
         let c = gram(v, w.as_ref());
         add_mul(w.as_mut(), v, c.as_ref(), -1.0);
         coef += &c;
         if pass == 0 {
-            let ok = (0..w.ncols())
-                .all(|j| col_norm(w.as_ref(), j) >= std::f64::consts::FRAC_1_SQRT_2 * before[j]);
+            let ok = col_norms(w.as_ref())
+                .iter()
+                .zip(before)
+                .all(|(&after, &b)| after >= std::f64::consts::FRAC_1_SQRT_2 * b);
             if ok {
                 break;
             }
@@ -610,8 +620,8 @@ fn fresh_block(
     if whole {
         fresh = op(fresh.as_ref())?;
     }
-    let scale: Vec<f64> = (0..cols).map(|j| col_norm(fresh.as_ref(), j)).collect();
-    project_out(basis, &mut fresh);
+    let scale = col_norms(fresh.as_ref());
+    project_out(basis, &mut fresh, &scale);
     let (q, _) = orthonormalize(basis, fresh, &scale, rng, opts.real_start);
     Ok(q)
 }
@@ -704,7 +714,7 @@ pub fn block_krylov_schur(
     if whole {
         start = op(start.as_ref())?;
     }
-    let scale: Vec<f64> = (0..b).map(|j| col_norm(start.as_ref(), j)).collect();
+    let scale = col_norms(start.as_ref());
     let (q0, _) = orthonormalize(
         v.as_ref().subcols(0, 0),
         start,
@@ -736,10 +746,10 @@ pub fn block_krylov_schur(
             let mut w = op(x)?;
             applications += bb;
             block_applications += 1;
-            let scale: Vec<f64> = (0..bb).map(|j| col_norm(w.as_ref(), j)).collect();
+            let scale = col_norms(w.as_ref());
             let vv = v.as_ref().subcols(0, nv);
             let tp = std::time::Instant::now();
-            let c = project_out(vv, &mut w);
+            let c = project_out(vv, &mut w, &scale);
             prof[0] += tp.elapsed().as_secs_f64();
             h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
             if nv == space {
@@ -771,7 +781,8 @@ pub fn block_krylov_schur(
                     d > 0.0 && d < 1e-3 * scale[j]
                 });
                 if severe {
-                    let c2 = project_out(vv, &mut q);
+                    let norms = col_norms(q.as_ref());
+                    let c2 = project_out(vv, &mut q, &norms);
                     let ones = vec![1.0; add];
                     let (q3, r2) = orthonormalize(vv, q, &ones, &mut rng, opts.real_start);
                     let extra = &c2 * &r;
