@@ -186,6 +186,15 @@ const PEEK_RATIO: usize = 25;
 /// earlier they would only add eigensolves.
 const PEEK_NEAR: f64 = 1e4;
 
+/// Within this factor of the tolerance the wanted set is checked after every block, whatever
+/// the subspace's size: a block or two are all that is likely missing, and each check costs
+/// less than a block. Where a cycle ends just above the tolerance is a matter of rounding:
+/// FCC 8^3 periodic (the benchmark, block 24) with the restart's product computed by another
+/// kernel ended its second cycle with one value at 1.4e-10 against the tolerance 1e-10, and
+/// the unchecked third cycle spent 5 more blocks (504 columns in all; 408 with the checks,
+/// 384 where the second cycle lands below the tolerance).
+const PEEK_CLOSE: f64 = 1e2;
+
 /// Knobs of the iteration.
 #[derive(Debug, Clone)]
 pub struct KrylovOptions {
@@ -735,6 +744,8 @@ pub fn block_krylov_schur(
     let mut best_converged = 0usize;
     // the last Rayleigh-Ritz step found the wanted set near convergence (see `PEEK_NEAR`)
     let mut near = false;
+    // ... and within `PEEK_CLOSE` of it: one more block is likely to settle it
+    let mut close = false;
     let mut last_progress = 0usize;
     loop {
         // expand
@@ -803,7 +814,7 @@ pub fn block_krylov_schur(
             }
             k = nv;
             nv += add;
-            if cap < space && near && PEEK_RATIO * k * k <= dim * bb {
+            if cap < space && near && (close || PEEK_RATIO * k * k <= dim * bb) {
                 break;
             }
         }
@@ -839,6 +850,13 @@ pub fn block_krylov_schur(
         }
         let worst = res[..want.min(k)].iter().copied().fold(0.0, f64::max);
         near = worst <= PEEK_NEAR * opts.tol;
+        // each value against its own tolerance: the guard's is looser where it only proves
+        // the gap behind the wanted set
+        let guard_tol = opts.tol.max(wanted.guard_tol);
+        close = res[..want.min(k)]
+            .iter()
+            .enumerate()
+            .all(|(j, &r)| r <= PEEK_CLOSE * if j + 1 == want { guard_tol } else { opts.tol });
         let mut converged = res.iter().take_while(|&&r| r <= opts.tol).count();
         if converged + 1 == want && want <= k && res[want - 1] <= wanted.guard_tol {
             converged = want;
