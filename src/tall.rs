@@ -3,8 +3,9 @@
 //! few times (24 columns of C: six times), which ran at about half the speed of the Gram
 //! product V^H W of the same size on the benchmarks' VM (24,576 x 264 by 24, both threads:
 //! 75 against 145 GFlop/s). Where the CPU has AVX-512 the kernel below reads V in place
-//! instead, four rows (one 512-bit register of interleaved complex numbers) at a time,
-//! against 12 columns of C held as broadcasts; elsewhere faer's product runs.
+//! instead, eight rows (two 512-bit registers of interleaved complex numbers) at a time,
+//! against 6 columns of C as broadcasts: 97-110 GFlop/s on that shape (a 4-row, 12-column
+//! tile: 92-102); elsewhere faer's product runs.
 
 use faer::{c64, MatMut, MatRef, Par};
 use rayon::prelude::*;
@@ -15,9 +16,10 @@ fn task_rows(n: usize) -> usize {
     (n / 8).clamp(64, 512).next_multiple_of(4)
 }
 
-/// Columns of C per pass of the kernel (24 accumulator registers of the 32).
+/// Columns of C per pass of the kernel (8 rows by 6 columns: 24 accumulator registers of
+/// the 32).
 #[cfg(target_arch = "x86_64")]
-const TILE: usize = 12;
+const TILE: usize = 6;
 
 /// W += alpha V C with W (n x r), V (n x k), C (k x r); rows in parallel unless `par` is
 /// `Par::Seq`.
@@ -131,8 +133,8 @@ mod avx512 {
     /// Columns of V per pass down the rows.
     const KB: usize = 16;
 
-    /// W += V C (C as packed) for one chunk of rows; four rows per register, the rest
-    /// (n mod 4) in scalar arithmetic.
+    /// W += V C (C as packed) for one chunk of rows; four rows per register, two registers
+    /// per step where eight rows remain, the rest (n mod 4) in scalar arithmetic.
     #[target_feature(enable = "avx512f")]
     pub unsafe fn add_rows(mut w: MatMut<'_, c64>, v: MatRef<'_, c64>, c: &Packed) {
         let n = w.nrows();
@@ -154,29 +156,27 @@ mod avx512 {
                 let kb = KB.min(k - p0);
                 let mut i = i0;
                 while i < i1 {
-                    // both tiles of a row group in turn: the second reads its lines from L1
+                    // eight rows (two registers) where they remain, else four
+                    let two = i + 8 <= i1;
+                    // the tiles of a row group in turn: the later ones read V's lines from L1
                     for t in 0..tiles {
                         let width = TILE.min(r - t * TILE);
                         let b = c.data.as_ptr().add(2 * (t * k * TILE + p0 * TILE));
                         let (vi, wi) = (vp.add(2 * i + p0 * ldv), wp.add(t * TILE * ldw + 2 * i));
-                        // SAFETY (all below): rows i..i + 4 <= n of columns p0..p0 + kb <= k
-                        // of V and < r of W, within their allocations by the strides
-                        match width {
-                            12 => tile::<12>(vi, ldv, kb, b, wi, ldw),
-                            11 => tile::<11>(vi, ldv, kb, b, wi, ldw),
-                            10 => tile::<10>(vi, ldv, kb, b, wi, ldw),
-                            9 => tile::<9>(vi, ldv, kb, b, wi, ldw),
-                            8 => tile::<8>(vi, ldv, kb, b, wi, ldw),
-                            7 => tile::<7>(vi, ldv, kb, b, wi, ldw),
-                            6 => tile::<6>(vi, ldv, kb, b, wi, ldw),
-                            5 => tile::<5>(vi, ldv, kb, b, wi, ldw),
-                            4 => tile::<4>(vi, ldv, kb, b, wi, ldw),
-                            3 => tile::<3>(vi, ldv, kb, b, wi, ldw),
-                            2 => tile::<2>(vi, ldv, kb, b, wi, ldw),
-                            _ => tile::<1>(vi, ldv, kb, b, wi, ldw),
+                        // SAFETY (all below): rows i..i + 4 (or 8) <= n of columns
+                        // p0..p0 + kb <= k of V and < r of W, within their allocations
+                        macro_rules! go {
+                            ($($w:literal)*) => {
+                                match (two, width) {
+                                    $((true, $w) => tile::<2, $w>(vi, ldv, kb, b, wi, ldw),
+                                      (false, $w) => tile::<1, $w>(vi, ldv, kb, b, wi, ldw),)*
+                                    _ => unreachable!(),
+                                }
+                            };
                         }
+                        go!(1 2 3 4 5 6);
                     }
-                    i += 4;
+                    i += if two { 8 } else { 4 };
                 }
                 p0 += kb;
             }
@@ -204,11 +204,11 @@ mod avx512 {
         }
     }
 
-    /// Four rows (interleaved re, im: one register) of W's tile of N columns += the same rows
-    /// of V times the tile of C: per row of C, one load of V and 2 N fused products.
+    /// 4 R rows (interleaved re, im: R registers) of W's tile of N columns += the same rows
+    /// of V times the tile of C: per row of C, R loads of V and 4 R N fused products.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    unsafe fn tile<const N: usize>(
+    unsafe fn tile<const R: usize, const N: usize>(
         v: *const f64,
         ldv: usize,
         k: usize,
@@ -218,25 +218,39 @@ mod avx512 {
     ) {
         // W's rows start the sums with C's real parts; those with its imaginary parts are
         // swapped and added with alternating signs at the end
-        let mut re = [_mm512_setzero_pd(); N];
-        for (j, x) in re.iter_mut().enumerate() {
-            *x = _mm512_loadu_pd(w.add(j * ldw));
+        let mut re = [[_mm512_setzero_pd(); N]; R];
+        let mut im = [[_mm512_setzero_pd(); N]; R];
+        for (q, row) in re.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = _mm512_loadu_pd(w.add(j * ldw + 8 * q));
+            }
         }
-        let mut im = [_mm512_setzero_pd(); N];
         for p in 0..k {
-            let a = _mm512_loadu_pd(v.add(p * ldv));
+            let mut a = [_mm512_setzero_pd(); R];
+            for (q, x) in a.iter_mut().enumerate() {
+                *x = _mm512_loadu_pd(v.add(p * ldv + 8 * q));
+            }
             let bp = b.add(2 * p * TILE);
             for j in 0..N {
-                re[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(*bp.add(2 * j)), re[j]);
-                im[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(*bp.add(2 * j + 1)), im[j]);
+                let br = _mm512_set1_pd(*bp.add(2 * j));
+                let bi = _mm512_set1_pd(*bp.add(2 * j + 1));
+                for q in 0..R {
+                    re[q][j] = _mm512_fmadd_pd(a[q], br, re[q][j]);
+                    im[q][j] = _mm512_fmadd_pd(a[q], bi, im[q][j]);
+                }
             }
         }
         let one = _mm512_set1_pd(1.0);
-        for j in 0..N {
-            // re = (a_re c_re, a_im c_re) summed, im = (a_re c_im, a_im c_im) summed: the
-            // product is re + (-a_im c_im, a_re c_im), im's halves swapped once here
-            let swapped = _mm512_permute_pd::<0x55>(im[j]);
-            _mm512_storeu_pd(w.add(j * ldw), _mm512_fmaddsub_pd(re[j], one, swapped));
+        for q in 0..R {
+            for j in 0..N {
+                // re = (a_re c_re, a_im c_re) summed, im = (a_re c_im, a_im c_im) summed: the
+                // product is re + (-a_im c_im, a_re c_im), im's halves swapped once here
+                let swapped = _mm512_permute_pd::<0x55>(im[q][j]);
+                _mm512_storeu_pd(
+                    w.add(j * ldw + 8 * q),
+                    _mm512_fmaddsub_pd(re[q][j], one, swapped),
+                );
+            }
         }
     }
 }
