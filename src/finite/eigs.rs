@@ -402,7 +402,7 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
     let n = mat.n;
     let r = x.ncols();
     let r2 = 2 * r;
-    let mut xt = crate::fill::filled(n * r2, 0.0f64);
+    let mut xt = vec![0.0f64; n * r2];
     xt.par_chunks_mut(r2.max(1))
         .enumerate()
         .for_each(|(i, row)| {
@@ -412,7 +412,7 @@ fn apply_block(mat: &Matrices, val: &[f64], x: MatRef<'_, c64>) -> Mat<c64> {
                 row[2 * j + 1] = v.im;
             }
         });
-    let mut y = crate::fill::zeros::<c64>(n, r);
+    let mut y = Mat::<c64>::zeros(n, r);
     y.as_mut()
         .par_row_chunks_mut(APPLY_ROWS)
         .enumerate()
@@ -1848,8 +1848,7 @@ fn iterate_qep(
                 }
             });
         lu.solve_in_place(rhs.as_mut());
-        // fresh pages are faults: touched by all threads
-        let mut out = crate::fill::zeros::<c64>(dim, bb);
+        let mut out = Mat::<c64>::zeros(dim, bb);
         out.as_mut()
             .par_col_iter_mut()
             .enumerate()
