@@ -195,6 +195,16 @@ const PEEK_NEAR: f64 = 1e4;
 /// 384 where the second cycle lands below the tolerance).
 const PEEK_CLOSE: f64 = 1e2;
 
+/// Whether every residual of the leading wanted values `res` is within `factor` of its
+/// tolerance: `tol`, and for the last of `want` values (the guard) `guard_tol` where that is
+/// looser (it only proves the gap behind the wanted set).
+fn within(res: &[f64], want: usize, tol: f64, guard_tol: f64, factor: f64) -> bool {
+    let guard = tol.max(guard_tol);
+    res.iter()
+        .enumerate()
+        .all(|(j, &r)| r <= factor * if j + 1 == want { guard } else { tol })
+}
+
 /// Knobs of the iteration.
 #[derive(Debug, Clone)]
 pub struct KrylovOptions {
@@ -850,13 +860,13 @@ pub fn block_krylov_schur(
         }
         let worst = res[..want.min(k)].iter().copied().fold(0.0, f64::max);
         near = worst <= PEEK_NEAR * opts.tol;
-        // each value against its own tolerance: the guard's is looser where it only proves
-        // the gap behind the wanted set
-        let guard_tol = opts.tol.max(wanted.guard_tol);
-        close = res[..want.min(k)]
-            .iter()
-            .enumerate()
-            .all(|(j, &r)| r <= PEEK_CLOSE * if j + 1 == want { guard_tol } else { opts.tol });
+        close = within(
+            &res[..want.min(k)],
+            want,
+            opts.tol,
+            wanted.guard_tol,
+            PEEK_CLOSE,
+        );
         let mut converged = res.iter().take_while(|&&r| r <= opts.tol).count();
         if converged + 1 == want && want <= k && res[want - 1] <= wanted.guard_tol {
             converged = want;
@@ -1042,6 +1052,47 @@ mod tests {
             }
         }
         e
+    }
+
+    #[test]
+    fn a_cycle_that_ends_near_the_tolerance_is_checked_block_by_block() {
+        // eigenvalues 1/(1 + i/10), 10 wanted, block 4, subspace 60: beyond k = 33 the
+        // subspace is too large for checks by PEEK_RATIO, so without PEEK_CLOSE the
+        // iteration runs whole cycles: 112 applications then, 92 with it
+        let dim = CHUNK + 500;
+        let d: Vec<f64> = (0..dim).map(|i| 1.0 / (1.0 + 0.1 * i as f64)).collect();
+        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
+        };
+        let opts = KrylovOptions {
+            block: 4,
+            max_dim: 60,
+            tol: 1e-10,
+            ..Default::default()
+        };
+        let out =
+            block_krylov_schur(dim, op, |_| Wanted::strict(10), |_| false, &opts, |_| {}).unwrap();
+        assert!(out.applications <= 100, "{} applications", out.applications);
+        for (j, v) in out.values.iter().enumerate() {
+            assert!((v - c64::new(d[j], 0.0)).norm() <= 1e-9, "value {j}: {v}");
+        }
+        assert!(out.residuals.iter().all(|&r| r <= 1e-10));
+    }
+
+    #[test]
+    fn closeness_measures_each_value_against_its_own_tolerance() {
+        let tol = 1e-10;
+        // all wanted values within 100 tol
+        assert!(within(&[5e-9, 1e-10, 9e-9], 3, tol, 0.0, PEEK_CLOSE));
+        // one beyond
+        assert!(!within(&[5e-9, 2e-8, 9e-9], 3, tol, 0.0, PEEK_CLOSE));
+        // a guard (the last wanted value) with a loose tolerance of its own
+        assert!(within(&[5e-9, 1e-10, 1e-2], 3, tol, 1e-3, PEEK_CLOSE));
+        assert!(!within(&[5e-9, 1e-10, 1e-2], 3, tol, 0.0, PEEK_CLOSE));
+        // the loose tolerance is the guard's only, not the others'
+        assert!(!within(&[1e-2, 1e-10, 1e-4], 3, tol, 1e-3, PEEK_CLOSE));
+        // fewer values than wanted (a small subspace): the last one is not the guard
+        assert!(!within(&[5e-9, 1e-6], 3, tol, 1e-3, PEEK_CLOSE));
     }
 
     #[test]
