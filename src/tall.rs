@@ -37,7 +37,8 @@ pub fn add_tall_times_small(
     add_with(w, v, c, alpha, par, simd);
 }
 
-/// [`add_tall_times_small`], through the AVX-512 kernel where `simd` (and the layout allows).
+/// [`add_tall_times_small`], through the AVX-512 kernel where `simd` allows it and the CPU
+/// and the layout do.
 fn add_with(
     w: MatMut<'_, c64>,
     v: MatRef<'_, c64>,
@@ -53,42 +54,31 @@ fn add_with(
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    {
-        if simd && v.row_stride() == 1 && w.row_stride() == 1 {
-            let packed = Packed::new(c, alpha);
-            if par == Par::Seq {
-                // SAFETY: as below
-                unsafe { avx512::add_rows(w, v, &packed) };
-                return;
-            }
-            let rows = task_rows(w.nrows());
-            w.par_row_chunks_mut(rows)
-                .zip(v.par_row_chunks(rows))
-                .for_each(|(wc, vc)| {
-                    // SAFETY: the CPU has AVX-512F (the caller detected it); both operands
-                    // have unit row stride (checked above)
-                    unsafe { avx512::add_rows(wc, vc, &packed) };
-                });
+    let packed = (simd
+        && std::arch::is_x86_feature_detected!("avx512f")
+        && v.row_stride() == 1
+        && w.row_stride() == 1)
+        .then(|| Packed::new(c, alpha));
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = simd;
+    let rows_times = |wc: MatMut<'_, c64>, vc: MatRef<'_, c64>| {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(packed) = &packed {
+            // SAFETY: the CPU has AVX-512F and both operands have unit row stride (checked
+            // where `packed` was made)
+            unsafe { avx512::add_rows(wc, vc, packed) };
             return;
         }
-    }
+        faer::linalg::matmul::matmul(wc, faer::Accum::Add, vc, c, c64::new(alpha, 0.0), Par::Seq);
+    };
     if par == Par::Seq {
-        faer::linalg::matmul::matmul(w, faer::Accum::Add, v, c, c64::new(alpha, 0.0), par);
-        return;
+        rows_times(w, v);
+    } else {
+        let rows = task_rows(w.nrows());
+        w.par_row_chunks_mut(rows)
+            .zip(v.par_row_chunks(rows))
+            .for_each(|(wc, vc)| rows_times(wc, vc));
     }
-    let rows = task_rows(w.nrows());
-    w.par_row_chunks_mut(rows)
-        .zip(v.par_row_chunks(rows))
-        .for_each(|(wc, vc)| {
-            faer::linalg::matmul::matmul(
-                wc,
-                faer::Accum::Add,
-                vc,
-                c,
-                c64::new(alpha, 0.0),
-                Par::Seq,
-            );
-        });
 }
 
 /// alpha C split into real and imaginary parts, per tile of [`TILE`] columns and row by row
