@@ -1054,6 +1054,28 @@ mod tests {
         e
     }
 
+    /// The `want` leading eigenpairs of diag(d) at tolerance 1e-10, subspace 60.
+    fn solve_diagonal(d: &[f64], block: usize, want: usize) -> KrylovOutcome {
+        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
+            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
+        };
+        let opts = KrylovOptions {
+            block,
+            max_dim: 60,
+            tol: 1e-10,
+            ..Default::default()
+        };
+        block_krylov_schur(
+            d.len(),
+            op,
+            |_| Wanted::strict(want),
+            |_| false,
+            &opts,
+            |_| {},
+        )
+        .unwrap()
+    }
+
     #[test]
     fn a_cycle_that_ends_near_the_tolerance_is_checked_block_by_block() {
         // eigenvalues 1/(1 + i/10), 10 wanted, block 4, subspace 60: beyond k = 33 the
@@ -1061,17 +1083,7 @@ mod tests {
         // iteration runs whole cycles: 112 applications then, 92 with it
         let dim = CHUNK + 500;
         let d: Vec<f64> = (0..dim).map(|i| 1.0 / (1.0 + 0.1 * i as f64)).collect();
-        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
-            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
-        };
-        let opts = KrylovOptions {
-            block: 4,
-            max_dim: 60,
-            tol: 1e-10,
-            ..Default::default()
-        };
-        let out =
-            block_krylov_schur(dim, op, |_| Wanted::strict(10), |_| false, &opts, |_| {}).unwrap();
+        let out = solve_diagonal(&d, 4, 10);
         assert!(out.applications <= 100, "{} applications", out.applications);
         for (j, v) in out.values.iter().enumerate() {
             assert!((v - c64::new(d[j], 0.0)).norm() <= 1e-9, "value {j}: {v}");
@@ -1167,17 +1179,7 @@ mod tests {
                 1.0 / (1.0 + k as f64 / 10.0)
             })
             .collect();
-        let op = |x: MatRef<'_, c64>| -> Result<Mat<c64>> {
-            Ok(Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i]))
-        };
-        let opts = KrylovOptions {
-            block: 6,
-            max_dim: 60,
-            tol: 1e-10,
-            ..Default::default()
-        };
-        let out =
-            block_krylov_schur(dim, op, |_| Wanted::strict(9), |_| false, &opts, |_| {}).unwrap();
+        let out = solve_diagonal(&d, 6, 9);
         assert_eq!(out.values.len(), 9);
         for (j, want) in [
             1.0,
