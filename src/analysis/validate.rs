@@ -460,7 +460,7 @@ const CLOUD_TIE: f64 = 1e-9;
 /// with the largest weight at any k (the top eigenvector of the span's weight matrix at that k),
 /// the next the same within the rest of the span, and so on; ties between equivalent k go to
 /// the first in the grid. The points then depend on the span only, and a singleton's point is
-/// its own dominant wave. Spans of more than [`CLOUD_MAX_ROTATE`] directions are not rotated.
+/// its own dominant wave. Spans of more than `CLOUD_MAX_ROTATE` (24) directions are not rotated.
 pub fn cloud(model: &Model, block: &Block, sol: &ModeSolution) -> Result<Vec<CloudPoint>> {
     use crate::analysis::projection::{fold, refined_grid};
     let ks = refined_grid(&model.lattice, block, 2)?;
