@@ -57,15 +57,17 @@ fn add_with(
     let packed = (simd
         && std::arch::is_x86_feature_detected!("avx512f")
         && v.row_stride() == 1
-        && w.row_stride() == 1)
+        && w.row_stride() == 1
+        && v.col_stride() >= 0
+        && w.col_stride() >= 0)
         .then(|| Packed::new(c, alpha));
     #[cfg(not(target_arch = "x86_64"))]
     let _ = simd;
     let rows_times = |wc: MatMut<'_, c64>, vc: MatRef<'_, c64>| {
         #[cfg(target_arch = "x86_64")]
         if let Some(packed) = &packed {
-            // SAFETY: the CPU has AVX-512F and both operands have unit row stride (checked
-            // where `packed` was made)
+            // SAFETY: the CPU has AVX-512F, and both operands have unit row stride and
+            // non-negative column strides (checked where `packed` was made)
             unsafe { avx512::add_rows(wc, vc, packed) };
             return;
         }
@@ -300,6 +302,28 @@ mod tests {
                 }
             }
             assert!(worst < 1e-15, "n {n} k {k} r {r}: error {worst:e}");
+        }
+    }
+
+    #[test]
+    fn tall_update_of_reversed_columns_takes_the_portable_path() {
+        // a negative column stride: faer's product, the same result
+        let (n, k, r) = (203, 9, 7);
+        let v = Mat::<c64>::from_fn(n, k, |i, j| entry(i, j, 7));
+        let c = Mat::<c64>::from_fn(k, r, |i, j| entry(i, j, 8));
+        let mut w = Mat::<c64>::zeros(n, r);
+        add_tall_times_small(
+            w.as_mut(),
+            v.as_ref().reverse_cols(),
+            c.as_ref().reverse_rows(),
+            1.0,
+            Par::rayon(2),
+        );
+        let want = &v * &c;
+        for j in 0..r {
+            for i in 0..n {
+                assert!((w[(i, j)] - want[(i, j)]).norm() < 1e-14, "({i}, {j})");
+            }
         }
     }
 
