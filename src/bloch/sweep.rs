@@ -55,13 +55,22 @@ pub fn logspace(start: f64, stop: f64, count: usize) -> Vec<f64> {
 impl BlochSolver {
     /// Solves at every R k (in parallel) and follows branches along the list.
     /// `direction` is the label direction for k = 0 points.
+    ///
+    /// A single straight segment (a `--khat` sweep) is solved in chunks in the order its
+    /// branches are followed, each chunk's (sequential) following overlapped with the
+    /// next chunk's solve; a path with corners is solved first and followed after.
     pub fn sweep(&self, ks: &[[f64; 3]], direction: Option<[f64; 3]>) -> Result<Sweep> {
-        let points: Vec<BlochPoint> = ks
-            .par_iter()
-            .map(|&k| self.solve(k, direction))
-            .collect::<Result<Vec<_>>>()?;
-        let mut points = points;
-        follow_segments(&mut points, self.model.q);
+        let breaks = segment_breaks(ks);
+        let points = if breaks.len() <= 2 {
+            self.solve_and_follow(ks, direction)?
+        } else {
+            let mut points: Vec<BlochPoint> = ks
+                .par_iter()
+                .map(|&k| self.solve(k, direction))
+                .collect::<Result<Vec<_>>>()?;
+            follow_in_segments(&mut points, &breaks, self.model.q);
+            points
+        };
         let mut s = 0.0;
         let mut prev: Option<[f64; 3]> = None;
         let out = points
@@ -84,6 +93,73 @@ impl BlochSolver {
             .collect();
         Ok(Sweep { points: out })
     }
+
+    /// One straight segment: solved in chunks of `PIPELINE_CHUNK` points from its end nearer
+    /// Gamma, each chunk's branch following run beside the next chunk's solve (the
+    /// following is sequential: on two threads it was 0.8-0.9 us of each point's 1.7 us
+    /// with proportional damping). The labels are those of [`follow_branches`] on the
+    /// whole list.
+    fn solve_and_follow(
+        &self,
+        ks: &[[f64; 3]],
+        direction: Option<[f64; 3]>,
+    ) -> Result<Vec<BlochPoint>> {
+        let n = ks.len();
+        let reversed = n >= 3 && norm(ks[n - 1]) < norm(ks[0]);
+        let at = |j: usize| if reversed { ks[n - 1 - j] } else { ks[j] };
+        let solve_chunk = |c: usize| -> Result<Vec<BlochPoint>> {
+            let range = c * PIPELINE_CHUNK..((c + 1) * PIPELINE_CHUNK).min(n);
+            range
+                .into_par_iter()
+                .map(|j| self.solve(at(j), direction))
+                .collect()
+        };
+        let chunks = n.div_ceil(PIPELINE_CHUNK);
+        let mut out: Vec<BlochPoint> = Vec::with_capacity(n);
+        let mut follower: Option<BranchFollower> = None;
+        let mut current = if chunks > 0 {
+            solve_chunk(0)?
+        } else {
+            Vec::new()
+        };
+        for c in 0..chunks {
+            let q = self.model.q;
+            // the first point of the sweep starts the follower with its own labels
+            let follow = |mut pts: Vec<BlochPoint>, f: &mut Option<BranchFollower>| {
+                let from = match (&*f, pts.first()) {
+                    (None, Some(first)) => {
+                        *f = Some(BranchFollower::new(first, q));
+                        1
+                    }
+                    _ => 0,
+                };
+                if let Some(f) = f {
+                    f.feed(&mut pts[from..]);
+                }
+                pts
+            };
+            let (followed, next) = if c + 1 < chunks {
+                let (a, b) = rayon::join(|| follow(current, &mut follower), || solve_chunk(c + 1));
+                (a, Some(b?))
+            } else {
+                (follow(current, &mut follower), None)
+            };
+            out.extend(followed);
+            current = next.unwrap_or_default();
+        }
+        if reversed {
+            out.reverse();
+        }
+        Ok(out)
+    }
+}
+
+/// Points per chunk of [`BlochSolver::solve_and_follow`]: a few ms of work, so that the
+/// pipeline fills at once and the last chunk's following (not overlapped) is short.
+const PIPELINE_CHUNK: usize = 2048;
+
+fn norm(k: [f64; 3]) -> f64 {
+    (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt()
 }
 
 /// Splits a list of wave vectors into straight segments (a path through symmetry points turns
@@ -93,20 +169,27 @@ impl BlochSolver {
 /// starts LO at Gamma may reach the next Gamma as an acoustic branch, and labelling it LO there
 /// would be wrong. Corner points take the labels of the segment that ends there.
 pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
-    let n = points.len();
+    let ks: Vec<[f64; 3]> = points.iter().map(|p| p.k).collect();
+    let breaks = segment_breaks(&ks);
+    follow_in_segments(points, &breaks, q);
+}
+
+/// Where [`follow_segments`] splits a list of wave vectors: the first and last index and
+/// every corner and every pass through Gamma in between (a list shorter than 3 is one
+/// segment, `[0, n - 1]`; an empty one has none).
+fn segment_breaks(ks: &[[f64; 3]]) -> Vec<usize> {
+    let n = ks.len();
     if n < 3 {
-        follow_branches(points, q);
-        return;
+        return (0..n.min(2)).map(|i| i * (n - 1)).collect();
     }
     let d = |i: usize| -> [f64; 3] {
-        let (a, b) = (points[i].k, points[i + 1].k);
+        let (a, b) = (ks[i], ks[i + 1]);
         [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
     };
     let mut breaks = vec![0usize];
     for i in 1..n - 1 {
         let (u, v) = (d(i - 1), d(i));
-        let nu = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
-        let nv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let (nu, nv) = (norm(u), norm(v));
         if nu == 0.0 || nv == 0.0 {
             continue;
         }
@@ -118,9 +201,8 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
     // a straight line through Gamma is two segments, each followed outward from its point
     // nearest Gamma: followed across Gamma in one pass, the TA and TO labels of an FCC [100]
     // sweep from -X to X came out swapped on the far side
-    let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
     for i in 1..n - 1 {
-        let (a, b, c) = (points[i - 1].k, points[i].k, points[i + 1].k);
+        let (a, b, c) = (ks[i - 1], ks[i], ks[i + 1]);
         let (na, nb, nc) = (norm(a), norm(b), norm(c));
         let cross = [
             a[1] * c[2] - a[2] * c[1],
@@ -135,6 +217,15 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
     }
     breaks.sort_unstable();
     breaks.push(n - 1);
+    breaks
+}
+
+/// [`follow_segments`] with the breaks of [`segment_breaks`].
+fn follow_in_segments(points: &mut [BlochPoint], breaks: &[usize], q: f64) {
+    if points.len() < 3 {
+        follow_branches(points, q);
+        return;
+    }
     if breaks.len() == 2 {
         orient_and_follow(points, q);
         return;
@@ -153,7 +244,6 @@ pub fn follow_segments(points: &mut [BlochPoint], q: f64) {
 
 /// Follows one straight segment from its end nearer Gamma.
 fn orient_and_follow(seg: &mut [BlochPoint], q: f64) {
-    let norm = |k: [f64; 3]| (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
     if norm(seg[seg.len() - 1].k) < norm(seg[0].k) {
         seg.reverse();
         follow_branches(seg, q);
@@ -227,79 +317,126 @@ fn greedy<const N: usize>(
 /// provisional until the first point where the cluster has split; there the point's own
 /// energy classification decides among them. Allocation-free: sweeps run it on every point.
 pub fn follow_branches(points: &mut [BlochPoint], q: f64) {
-    const N: usize = 6;
-    let Some(first) = points.first() else { return };
-    if first.modes.len() != N {
-        return;
+    if let Some((first, rest)) = points.split_first_mut() {
+        BranchFollower::new(first, q).feed(rest);
     }
-    let w = [1.0, 1.0, 1.0, q, q, q];
-    let cl0 = point_clusters(first);
-    let mut labels: [Branch; N] = std::array::from_fn(|s| first.modes[s].branch);
-    let mut refs: [[C64; 6]; N] =
-        std::array::from_fn(|s| m_normalised(&first.modes[s].root.vector, &w));
-    // where each reference came from: Some(b) = mode b (in solver order) of the previous point,
-    // whose overlaps with the current point were precomputed in parallel
-    let mut ref_src: [Option<usize>; N] = std::array::from_fn(Some);
-    // provisional group of each slot (Some(cluster id) while it has not split)
-    let mut provisional: [Option<usize>; N] = std::array::from_fn(|s| {
-        (cl0.iter().filter(|&&c| c == cl0[s]).count() > 1).then_some(cl0[s])
-    });
-    // the per-point work that does not depend on the labels runs in parallel, in chunks
-    const CHUNK: usize = 4096;
-    let mut prev_cv: [[C64; 6]; N] = refs;
-    let mut start = 1;
-    while start < points.len() {
-        let end = (start + CHUNK).min(points.len());
-        let prep: Vec<Option<Prep>> = points[start..end]
-            .par_iter()
-            .map(|p| (p.modes.len() == N).then(|| Prep::new(p, &w)))
-            .collect();
-        let ovp: Vec<[[f64; N]; N]> = (0..end - start)
-            .into_par_iter()
-            .map(|j| {
-                let before = if j == 0 {
-                    Some(&prev_cv)
-                } else {
-                    prep[j - 1].as_ref().map(|p| &p.cv)
-                };
-                match (before, &prep[j]) {
-                    (Some(a), Some(b)) => overlaps(a, &b.cv, &w),
-                    _ => [[f64::NAN; N]; N],
-                }
-            })
-            .collect();
-        if let Some(Some(last)) = prep.last() {
-            prev_cv = last.cv;
-        }
-        for (j, cur) in points[start..end].iter_mut().enumerate() {
-            let Some(pp) = &prep[j] else {
-                ref_src = [None; N];
-                continue;
+}
+
+/// The state of [`follow_branches`] between points, so that a sweep can hand it the points
+/// chunk by chunk as they are solved.
+struct BranchFollower {
+    /// M = diag(1, 1, 1, q, q, q).
+    w: [f64; 6],
+    /// False where the first point has no six modes: nothing is followed.
+    active: bool,
+    labels: [Branch; 6],
+    refs: [[C64; 6]; 6],
+    /// where each reference came from: Some(b) = mode b (in solver order) of the previous
+    /// point, whose overlaps with the current point were precomputed in parallel
+    ref_src: [Option<usize>; 6],
+    /// provisional group of each slot (Some(cluster id) while it has not split)
+    provisional: [Option<usize>; 6],
+    /// The M-normalised vectors of the last point fed that had six modes.
+    prev_cv: [[C64; 6]; 6],
+}
+
+impl BranchFollower {
+    /// Starts from the first point's own labels.
+    fn new(first: &BlochPoint, q: f64) -> Self {
+        const N: usize = 6;
+        let w = [1.0, 1.0, 1.0, q, q, q];
+        let active = first.modes.len() == N;
+        if !active {
+            return Self {
+                w,
+                active,
+                labels: [Branch::LA; N],
+                refs: [[C64::new(0.0, 0.0); 6]; N],
+                ref_src: [None; N],
+                provisional: [None; N],
+                prev_cv: [[C64::new(0.0, 0.0); 6]; N],
             };
-            let (cl, cv) = (pp.cl, pp.cv);
-            // |<ref_s, cur_b>_M|^2 for every slot and mode: precomputed where the reference
-            // is the previous point's vector
-            let mut ov = [[0.0; N]; N];
-            for s in 0..N {
-                ov[s] = match ref_src[s] {
-                    Some(a) if !ovp[j][a][0].is_nan() => ovp[j][a],
-                    _ => overlaps(&[refs[s]; 1], &cv, &w)[0],
-                };
-            }
-            if !follow_one(
-                cur,
-                &cl,
-                &cv,
-                &ov,
-                &mut labels,
-                &mut refs,
-                &mut ref_src,
-                &mut provisional,
-            ) {
-                ref_src = [None; N];
-            }
         }
-        start = end;
+        let cl0 = point_clusters(first);
+        let refs: [[C64; 6]; N] =
+            std::array::from_fn(|s| m_normalised(&first.modes[s].root.vector, &w));
+        Self {
+            w,
+            active,
+            labels: std::array::from_fn(|s| first.modes[s].branch),
+            refs,
+            ref_src: std::array::from_fn(Some),
+            provisional: std::array::from_fn(|s| {
+                (cl0.iter().filter(|&&c| c == cl0[s]).count() > 1).then_some(cl0[s])
+            }),
+            prev_cv: refs,
+        }
+    }
+
+    /// Relabels `points`, the ones that follow those fed so far.
+    fn feed(&mut self, points: &mut [BlochPoint]) {
+        const N: usize = 6;
+        if !self.active {
+            return;
+        }
+        let w = self.w;
+        // the per-point work that does not depend on the labels runs in parallel, in chunks
+        const CHUNK: usize = 4096;
+        let mut start = 0;
+        while start < points.len() {
+            let end = (start + CHUNK).min(points.len());
+            let prep: Vec<Option<Prep>> = points[start..end]
+                .par_iter()
+                .map(|p| (p.modes.len() == N).then(|| Prep::new(p, &w)))
+                .collect();
+            let prev_cv = &self.prev_cv;
+            let ovp: Vec<[[f64; N]; N]> = (0..end - start)
+                .into_par_iter()
+                .map(|j| {
+                    let before = if j == 0 {
+                        Some(prev_cv)
+                    } else {
+                        prep[j - 1].as_ref().map(|p| &p.cv)
+                    };
+                    match (before, &prep[j]) {
+                        (Some(a), Some(b)) => overlaps(a, &b.cv, &w),
+                        _ => [[f64::NAN; N]; N],
+                    }
+                })
+                .collect();
+            if let Some(Some(last)) = prep.last() {
+                self.prev_cv = last.cv;
+            }
+            for (j, cur) in points[start..end].iter_mut().enumerate() {
+                let Some(pp) = &prep[j] else {
+                    self.ref_src = [None; N];
+                    continue;
+                };
+                let (cl, cv) = (pp.cl, pp.cv);
+                // |<ref_s, cur_b>_M|^2 for every slot and mode: precomputed where the
+                // reference is the previous point's vector
+                let mut ov = [[0.0; N]; N];
+                for s in 0..N {
+                    ov[s] = match self.ref_src[s] {
+                        Some(a) if !ovp[j][a][0].is_nan() => ovp[j][a],
+                        _ => overlaps(&[self.refs[s]; 1], &cv, &w)[0],
+                    };
+                }
+                if !follow_one(
+                    cur,
+                    &cl,
+                    &cv,
+                    &ov,
+                    &mut self.labels,
+                    &mut self.refs,
+                    &mut self.ref_src,
+                    &mut self.provisional,
+                ) {
+                    self.ref_src = [None; N];
+                }
+            }
+            start = end;
+        }
     }
 }
 
@@ -575,6 +712,47 @@ fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pipelined sweep of a straight segment (solved in chunks, followed beside the next
+    /// chunk's solve) labels and orders every point as following the whole solved list
+    /// does, outward and inward, across several chunks and through BCC's crossings along
+    /// [110] (where following reorders the modes of about a sixth of the points).
+    #[test]
+    fn pipelined_sweep_labels_as_the_whole_list() {
+        let law = crate::model::ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap();
+        let model = crate::model::Model::new(crate::model::Lattice::bcc(), law, 0.4).unwrap();
+        let solver = BlochSolver::new(model).unwrap();
+        let dir = [1.0, 1.0, 0.0];
+        let n = 2 * PIPELINE_CHUNK + 77;
+        let out = straight_line(dir, &linspace(1e-3, 2.0, n));
+        let inward: Vec<[f64; 3]> = out.iter().rev().copied().collect();
+        for ks in [out, inward] {
+            let swept = solver.sweep(&ks, Some(dir)).unwrap();
+            let mut whole: Vec<BlochPoint> = ks
+                .iter()
+                .map(|&k| solver.solve(k, Some(dir)).unwrap())
+                .collect();
+            follow_segments(&mut whole, solver.model.q);
+            assert_eq!(swept.points.len(), n);
+            let mut relabelled = 0;
+            for (p, w) in swept.points.iter().zip(&whole) {
+                assert_eq!(p.point.k, w.k);
+                for (a, b) in p.point.modes.iter().zip(&w.modes) {
+                    assert_eq!(a.branch, b.branch);
+                    assert_eq!(a.root.omega, b.root.omega);
+                }
+                let own = solver.solve(w.k, Some(dir)).unwrap();
+                relabelled += usize::from(
+                    own.modes
+                        .iter()
+                        .zip(&w.modes)
+                        .any(|(a, b)| a.root.omega != b.root.omega),
+                );
+            }
+            // the following changed something: the test is not comparing own labels only
+            assert!(relabelled > 0);
+        }
+    }
 
     /// A fixed pseudo-random sequence in [0, 1) (64-bit LCG): reproducible test tables.
     fn uniform(mut seed: u64) -> impl FnMut() -> f64 {

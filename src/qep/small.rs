@@ -315,8 +315,8 @@ pub fn normalize(x: &mut CVec6) {
     if s == 0.0 {
         return;
     }
-    let phase = x[imax].conj() / best.sqrt();
-    let f = phase / s.sqrt();
+    // one division (independent square roots): sweeps normalise every vector twice
+    let f = x[imax].conj() * (1.0 / (best.sqrt() * s.sqrt()));
     for v in x.iter_mut() {
         *v *= f;
     }
