@@ -277,8 +277,6 @@ pub struct FrontalLu<T: ComplexField> {
     roots: Vec<usize>,
     /// Sphere at each elimination position.
     inv_pos: Vec<usize>,
-    /// Factor entries of each node's subtree: the work of one right-hand side's solve there.
-    subtree_entries: Vec<usize>,
     n: usize,
     stored: usize,
     lu_fronts: usize,
@@ -296,11 +294,6 @@ const LDL_GROWTH: f64 = 1e3;
 
 /// Solve work (entries of a subtree's slice) above which sibling subtrees run in parallel.
 const PAR_SOLVE_MIN: usize = 1 << 14;
-
-/// Solve work (factor entries of the sibling subtrees times right-hand sides) above which
-/// they also run in parallel: a 1-column solve's slices are small but it still streams the
-/// whole factor (FCC 8^3: all on one thread, 47 ms against 29 ms for 2 columns).
-const PAR_SOLVE_WORK: usize = 1 << 20;
 
 /// Columns at which the recursive LDL^T switches to column-by-column elimination.
 const LDL_BASE: usize = 32;
@@ -855,20 +848,12 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         for (v, &p) in ord.pos.iter().enumerate() {
             inv_pos[p] = v;
         }
-        // postorder: children before their parent
-        let mut subtree_entries = vec![0usize; ord.nodes.len()];
-        for (i, nd) in ord.nodes.iter().enumerate() {
-            let (a, b) = (6 * nd.own.len(), 6 * nd.bnd.len());
-            let below: usize = nd.children.iter().map(|&c| subtree_entries[c]).sum();
-            subtree_entries[i] = below + a * (a + 1) / 2 + a * b;
-        }
         Ok(Self {
             ord: ord.clone(),
             nums,
             cmap,
             roots,
             inv_pos,
-            subtree_entries,
             n,
             stored,
             lu_fronts,
@@ -953,15 +938,13 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         (parts, rest)
     }
 
-    /// Runs `f` on every child with its slice (`r` right-hand sides), siblings in parallel
-    /// when their slices or their factor work are large (then each sequential inside;
-    /// otherwise they inherit `par`).
+    /// Runs `f` on every child with its slice, siblings in parallel when large (then each
+    /// sequential inside; otherwise they inherit `par`).
     fn for_children<'a, A: Send, R: Send>(
         &self,
         i: usize,
         parts: Vec<&'a mut [T]>,
         args: Vec<A>,
-        r: usize,
         par: Par,
         f: &(dyn Fn(usize, &'a mut [T], A, Par) -> R + Sync),
     ) -> Vec<R>
@@ -969,9 +952,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         T: Send + Sync,
     {
         let ch = &self.ord.nodes[i].children;
-        let slices = parts.iter().map(|p| p.len()).sum::<usize>();
-        let work = r * ch.iter().map(|&c| self.subtree_entries[c]).sum::<usize>();
-        let big = slices >= PAR_SOLVE_MIN || work >= PAR_SOLVE_WORK;
+        let big = parts.iter().map(|p| p.len()).sum::<usize>() >= PAR_SOLVE_MIN;
         if ch.len() == 2 && big {
             let mut it = parts.into_iter().zip(args);
             let (p0, a0) = it.next().unwrap_or_else(|| unreachable!());
@@ -994,7 +975,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
         let f = a + b;
         let (parts, own) = self.split_children(i, w, r);
         let nargs = parts.len();
-        let deltas = self.for_children(i, parts, vec![(); nargs], r, par, &|c, p, (), q| {
+        let deltas = self.for_children(i, parts, vec![(); nargs], par, &|c, p, (), q| {
             self.forward(c, p, r, q)
         });
         // [own rows; boundary update] (column-major), with the children's updates (a child's
@@ -1099,7 +1080,7 @@ impl<T: ComplexField + Copy + Send + Sync> FrontalLu<T> {
             })
             .collect();
         drop(zx);
-        self.for_children(i, parts, args, r, par, &|c, p, xc, q| {
+        self.for_children(i, parts, args, par, &|c, p, xc, q| {
             self.backward(c, p, xc, r, q)
         });
     }
@@ -1193,40 +1174,6 @@ mod tests {
     }
 
     /// M, D, K of a uniform block at damping `zeta` (rK 1, rD 0.5, Q 0.4).
-    /// A 1-column solve of a block whose factor is large enough for its subtrees to run in
-    /// parallel (by their factor work; their slices are small) matches the matrix and the
-    /// same column solved among others.
-    #[test]
-    fn one_column_solve_of_a_large_factor_runs_the_subtrees_in_parallel() {
-        let mat = block_matrices(&Lattice::fcc(), 0.05, [5, 5, 5], Boundary::Periodic);
-        let s = num_complex::Complex64::new(0.0, 1.0);
-        let q = mat.pencil(s);
-        let ord = Ordering::nested_dissection(&mat, 24);
-        let lu = FrontalLu::factor(&ord, &mat, q.val()).unwrap();
-        let root = lu.roots[0];
-        let nd = &lu.ord.nodes[root];
-        assert_eq!(nd.children.len(), 2);
-        let work: usize = nd.children.iter().map(|&c| lu.subtree_entries[c]).sum();
-        assert!(work >= PAR_SOLVE_WORK && 6 * (nd.start - nd.lo) < PAR_SOLVE_MIN);
-        let stored: usize = lu.roots.iter().map(|&r| lu.subtree_entries[r]).sum();
-        assert_eq!(stored, lu.entries());
-        let rhs = test_rhs(mat.n, 4);
-        let mut x4 = rhs.clone();
-        lu.solve_in_place(x4.as_mut());
-        let mut x1 = rhs.subcols(2, 1).to_owned();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        pool.install(|| lu.solve_in_place(x1.as_mut()));
-        let err = max_residual(&mat, s, &x1, &rhs.subcols(2, 1).to_owned());
-        assert!(err < 1e-10, "residual {err:e}");
-        let diff = (0..mat.n)
-            .map(|i| (x1[(i, 0)] - x4[(i, 2)]).norm())
-            .fold(0.0, f64::max);
-        assert!(diff < 1e-12, "1 column against 4: {diff:e}");
-    }
-
     fn block_matrices(l: &Lattice, zeta: f64, cells: [usize; 3], bd: Boundary) -> Matrices {
         let law = ContactLaw::nondimensional(zeta, 1.0, 0.5).unwrap();
         let m = Model::new(l.clone(), law, 0.4).unwrap();
