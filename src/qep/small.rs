@@ -92,6 +92,223 @@ pub fn solve6(a: [[C64; 6]; 6], b: CVec6) -> Solve6 {
 }
 
 /// Working state of [`solve6`]: the matrix and right-hand side being reduced.
+/// Bunch-Kaufman's bound for a 1x1 pivot, (1 + sqrt(17)) / 8: it minimises the growth bound.
+const BK_ALPHA: f64 = 0.640_388_203_202_207_6;
+
+/// |re| + |im|, the modulus LAPACK's symmetric pivoting compares (no square root).
+#[inline(always)]
+fn cabs1(v: C64) -> f64 {
+    v.re.abs() + v.im.abs()
+}
+
+/// Solves A z = b for a complex *symmetric* A (A^T = A, e.g. Q(l) of the real form, whose
+/// M, D, K are real symmetric) by an LDL^T factorisation with Bunch-Kaufman pivoting
+/// (LAPACK's zsytf2 and zsytrs): backward stable like [`solve6`]'s complete pivoting, at
+/// about half its arithmetic and with a search of one or two columns per step instead of
+/// the whole trailing block. Only the lower triangle of `a` is read. None where a pivot
+/// is exactly zero (A singular to the last bit): [`solve6`] then finds the null vector.
+pub fn solve6_symmetric(a: &[[C64; 6]; 6], b: &CVec6) -> Option<CVec6> {
+    let mut f = Sym6 {
+        re: a.map(|r| r.map(|v| v.re)),
+        im: a.map(|r| r.map(|v| v.im)),
+        perm: [0, 1, 2, 3, 4, 5],
+        two: [false; 6],
+    };
+    // compile-time loop bounds per step (as in `solve6`); a 2x2 pivot skips a step
+    let mut k = 0;
+    while k < 6 {
+        k += match k {
+            0 => f.step::<0>(),
+            1 => f.step::<1>(),
+            2 => f.step::<2>(),
+            3 => f.step::<3>(),
+            4 => f.step::<4>(),
+            _ => f.step::<5>(),
+        }?;
+    }
+    let z = f.solve(b);
+    z.iter()
+        .all(|v| v.re.is_finite() && v.im.is_finite())
+        .then_some(z)
+}
+
+/// The lower triangle of P A P^T during [`solve6_symmetric`], overwritten by L and D.
+struct Sym6 {
+    re: [[f64; 6]; 6],
+    im: [[f64; 6]; 6],
+    /// Original index at each position.
+    perm: [usize; 6],
+    /// `two[k]`: rows k, k + 1 hold a 2x2 pivot block.
+    two: [bool; 6],
+}
+
+impl Sym6 {
+    #[inline(always)]
+    fn at(&self, i: usize, j: usize) -> C64 {
+        C64::new(self.re[i][j], self.im[i][j])
+    }
+
+    #[inline(always)]
+    fn set(&mut self, i: usize, j: usize, v: C64) {
+        self.re[i][j] = v.re;
+        self.im[i][j] = v.im;
+    }
+
+    /// Symmetric interchange of positions kk < kp, the finished columns of L included.
+    fn swap(&mut self, kk: usize, kp: usize) {
+        self.perm.swap(kk, kp);
+        for m in [&mut self.re, &mut self.im] {
+            for j in 0..kk {
+                let t = m[kk][j];
+                m[kk][j] = m[kp][j];
+                m[kp][j] = t;
+            }
+            for j in kk + 1..kp {
+                let t = m[j][kk];
+                m[j][kk] = m[kp][j];
+                m[kp][j] = t;
+            }
+            for i in kp + 1..6 {
+                let t = m[i][kk];
+                m[i][kk] = m[i][kp];
+                m[i][kp] = t;
+            }
+            let t = m[kk][kk];
+            m[kk][kk] = m[kp][kp];
+            m[kp][kp] = t;
+        }
+    }
+
+    /// Bunch-Kaufman step at position K: the pivot's size (1 or 2), None for a zero pivot.
+    #[inline(always)]
+    fn step<const K: usize>(&mut self) -> Option<usize> {
+        let absakk = self.re[K][K].abs() + self.im[K][K].abs();
+        let (mut imax, mut colmax) = (K, 0.0);
+        for i in K + 1..6 {
+            let v = self.re[i][K].abs() + self.im[i][K].abs();
+            if v > colmax {
+                colmax = v;
+                imax = i;
+            }
+        }
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(absakk.max(colmax) > 0.0) {
+            return None;
+        }
+        if absakk < BK_ALPHA * colmax {
+            // largest off-diagonal entry of row imax in the trailing block
+            let mut rowmax = 0.0f64;
+            for j in K..imax {
+                rowmax = rowmax.max(cabs1(self.at(imax, j)));
+            }
+            for i in imax + 1..6 {
+                rowmax = rowmax.max(cabs1(self.at(i, imax)));
+            }
+            if absakk * rowmax < BK_ALPHA * colmax * colmax {
+                if cabs1(self.at(imax, imax)) >= BK_ALPHA * rowmax {
+                    self.swap(K, imax);
+                } else {
+                    if imax != K + 1 {
+                        self.swap(K + 1, imax);
+                    }
+                    return self.pivot2::<K>().then_some(2);
+                }
+            }
+        }
+        self.pivot1::<K>();
+        Some(1)
+    }
+
+    /// Eliminates with the 1x1 pivot at K (nonzero).
+    #[inline(always)]
+    fn pivot1<const K: usize>(&mut self) {
+        let d = self.re[K][K] * self.re[K][K] + self.im[K][K] * self.im[K][K];
+        let (rr, ri) = (self.re[K][K] / d, -self.im[K][K] / d);
+        for j in K + 1..6 {
+            let (ar, ai) = (self.re[j][K], self.im[j][K]);
+            let (mr, mi) = (ar * rr - ai * ri, ar * ri + ai * rr);
+            for i in j..6 {
+                let (wr, wi) = (self.re[i][K], self.im[i][K]);
+                self.re[i][j] -= wr * mr - wi * mi;
+                self.im[i][j] -= wr * mi + wi * mr;
+            }
+            self.re[j][K] = mr;
+            self.im[j][K] = mi;
+        }
+    }
+
+    /// Eliminates with the 2x2 pivot at K, K + 1 (zsytf2's scaled inverse); false if it
+    /// is singular.
+    #[inline(always)]
+    fn pivot2<const K: usize>(&mut self) -> bool {
+        // K <= 4 whenever a 2x2 pivot is chosen (its second row exists); the bound keeps
+        // the indices of the unused K = 5 instance in range
+        let k1 = (K + 1).min(5);
+        let d21 = self.at(k1, K);
+        let d11 = self.at(k1, k1) / d21;
+        let d22 = self.at(K, K) / d21;
+        let d21 = (d11 * d22 - 1.0).inv() / d21;
+        if !(d21.re.is_finite() && d21.im.is_finite()) {
+            return false;
+        }
+        for j in K + 2..6 {
+            let wk = d21 * (d11 * self.at(j, K) - self.at(j, k1));
+            let wk1 = d21 * (d22 * self.at(j, k1) - self.at(j, K));
+            for i in j..6 {
+                let v = self.at(i, j) - (self.at(i, K) * wk + self.at(i, k1) * wk1);
+                self.set(i, j, v);
+            }
+            self.set(j, K, wk);
+            self.set(j, k1, wk1);
+        }
+        self.two[K] = true;
+        true
+    }
+
+    /// x with A x = b from P A P^T = L D L^T (zsytrs).
+    fn solve(&self, b: &CVec6) -> CVec6 {
+        let mut y: CVec6 = std::array::from_fn(|i| b[self.perm[i]]);
+        let mut k = 0;
+        while k < 6 {
+            let w = if self.two[k] { 2 } else { 1 };
+            for c in k..k + w {
+                for i in k + w..6 {
+                    y[i] -= self.at(i, c) * y[c];
+                }
+            }
+            if w == 1 {
+                y[k] /= self.at(k, k);
+            } else {
+                let akm1k = self.at(k + 1, k);
+                let akm1 = self.at(k, k) / akm1k;
+                let ak = self.at(k + 1, k + 1) / akm1k;
+                let denom = akm1 * ak - 1.0;
+                let (bkm1, bk) = (y[k] / akm1k, y[k + 1] / akm1k);
+                y[k] = (ak * bkm1 - bk) / denom;
+                y[k + 1] = (akm1 * bk - bkm1) / denom;
+            }
+            k += w;
+        }
+        let mut k = 6;
+        while k > 0 {
+            let w = if k >= 2 && self.two[k - 2] { 2 } else { 1 };
+            for c in k - w..k {
+                let mut acc = y[c];
+                for i in k..6 {
+                    acc -= self.at(i, c) * y[i];
+                }
+                y[c] = acc;
+            }
+            k -= w;
+        }
+        let mut out = [ZERO; 6];
+        for i in 0..6 {
+            out[self.perm[i]] = y[i];
+        }
+        out
+    }
+}
+
 struct Elim6 {
     re: [[f64; 6]; 6],
     im: [[f64; 6]; 6],
@@ -434,7 +651,9 @@ pub fn polish_against(
         // an exactly zero pivot means l is an eigenvalue to the last bit: nudge the shift by a
         // few ulps (the eigen*space* may be larger than one vector, so an arbitrary null vector
         // of Q would be the wrong answer)
-        let z = match solve6(qm, b) {
+        // Q(l) of the real form is complex symmetric: Bunch-Kaufman, with complete pivoting
+        // where a pivot is exactly zero
+        let z = match solve6_symmetric(&qm, &b).map_or_else(|| solve6(qm, b), Solve6::Solved) {
             Solve6::Solved(z) => z,
             Solve6::Singular(_) => {
                 let nudged =
@@ -552,6 +771,79 @@ mod tests {
             }
             Solve6::Singular(_) => panic!("singular"),
         }
+    }
+
+    /// A complex symmetric 6x6 from a seed; `zero_diag` empties the diagonal, which forces
+    /// 2x2 pivots.
+    fn symmetric6(seed: u64, zero_diag: bool) -> [[C64; 6]; 6] {
+        let mut x = seed;
+        let mut next = move || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut a = [[ZERO; 6]; 6];
+        for i in 0..6 {
+            for j in 0..=i {
+                let v = if i == j && zero_diag {
+                    ZERO
+                } else {
+                    C64::new(next(), next())
+                };
+                a[i][j] = v;
+                a[j][i] = v;
+            }
+        }
+        a
+    }
+
+    /// The symmetric solve agrees with complete pivoting, 1x1 and 2x2 pivots alike, to a
+    /// backward error at the rounding level, and declines an exactly singular matrix.
+    #[test]
+    fn symmetric_solve_matches_complete_pivoting() {
+        let mut worst: f64 = 0.0;
+        for seed in 0..400u64 {
+            let a = symmetric6(seed, seed % 2 == 1);
+            let b: CVec6 = std::array::from_fn(|i| C64::new(i as f64 - 2.5, 1.0 / (i + 1) as f64));
+            let z = solve6_symmetric(&a, &b).expect("regular");
+            let Solve6::Solved(y) = solve6(a, b) else {
+                panic!("singular")
+            };
+            let (mut r, mut na, mut nz) = (0.0f64, 0.0f64, 0.0f64);
+            for i in 0..6 {
+                let mut s = -b[i];
+                for j in 0..6 {
+                    s += a[i][j] * z[j];
+                    na = na.max(a[i][j].norm());
+                }
+                r = r.max(s.norm());
+                nz = nz.max(z[i].norm());
+            }
+            let eta = r / (6.0 * na * nz + b.iter().map(|v| v.norm()).fold(0.0, f64::max));
+            worst = worst.max(eta);
+            // the two solutions agree to the conditioning of A
+            let d = (0..6).map(|i| (z[i] - y[i]).norm()).fold(0.0, f64::max);
+            assert!(d <= 1e-9 * nz, "seed {seed}: {d:e}");
+        }
+        assert!(worst < 1e-15, "backward error {worst:e}");
+        // rank 5: the last row and column are copies of the first
+        let mut a = symmetric6(7, false);
+        for i in 0..6 {
+            a[5][i] = a[0][i];
+            a[i][5] = a[i][0];
+        }
+        a[5][5] = a[0][0];
+        // (rows 0 and 5 of the system contradict each other)
+        let mut b = [C64::new(1.0, 0.0); 6];
+        b[5] = C64::new(2.0, 0.0);
+        let got = solve6_symmetric(&a, &b);
+        assert!(
+            got.is_none_or(|z| z.iter().any(|v| v.norm() > 1e12)),
+            "{got:?}"
+        );
+        // a zero matrix has no pivot at all
+        assert!(solve6_symmetric(&[[ZERO; 6]; 6], &b).is_none());
     }
 
     #[test]
