@@ -168,10 +168,8 @@ impl Sym6 {
                 m[j][kk] = m[kp][j];
                 m[kp][j] = t;
             }
-            for i in kp + 1..6 {
-                let t = m[i][kk];
-                m[i][kk] = m[i][kp];
-                m[i][kp] = t;
+            for row in m.iter_mut().skip(kp + 1) {
+                row.swap(kk, kp);
             }
             let t = m[kk][kk];
             m[kk][kk] = m[kp][kp];
