@@ -1,5 +1,7 @@
 //! Sweeps over many wave vectors: solved in parallel (rayon), then branches followed by
-//! eigenvector continuity so that curves do not jump where branches cross or hybridise.
+//! eigenvector continuity so that curves do not jump where branches cross or hybridise. On a
+//! straight sweep the (sequential) following of each chunk runs beside the next chunk's
+//! solve.
 
 use crate::bloch::branches::Branch;
 use crate::bloch::solve::{BlochPoint, BlochSolver};

@@ -1,8 +1,9 @@
 //! Quadratic eigenvalue problems lambda^2 M + lambda D + K (lambda = j w; the paper's eq. 4-7
 //! reads -w^2 M + j w D + K).
 //!
-//! * [`small`]: kernels for the 6x6 Bloch QEP (complete-pivot LU, cyclic Jacobi, Rayleigh
-//!   functional iteration) that keep relative accuracy for graded matrices.
+//! * [`small`]: kernels for the 6x6 Bloch QEP (Bunch-Kaufman LDL^T of the complex symmetric
+//!   Q(l), complete-pivot LU, cyclic Jacobi, Rayleigh functional iteration) that keep relative
+//!   accuracy for graded matrices.
 //! * [`linearize`]: the companion linearisation solved densely by faer (the robust fallback
 //!   and the baseline to beat).
 
