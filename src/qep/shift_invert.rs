@@ -447,29 +447,48 @@ fn compress_basis(mut v: MatMut<'_, c64>, k: usize, z: MatRef<'_, c64>, bb: usiz
     });
 }
 
+/// Largest loss of orthogonality to the basis, ||V^H w|| / ||w||, that a column may keep
+/// after its first Gram-Schmidt pass without the second pass's update, as a fraction of the
+/// iteration's tolerance (1e-13 at the default 1e-10: Ritz values and residuals move by
+/// about that much, a thousandth of what the tolerance resolves). The loss is measured (the
+/// second pass's Gram product) rather than estimated, because it compounds: a basis whose
+/// loss is delta hands a new column about (delta + eps) ||w|| / ||w'||. Skipping the second
+/// pass on the column test alone (keeping a tenth of the norm) let the loss grow
+/// geometrically over hundreds of restarts (FCC 3x2x2 at zeta 1: orthogonality 2e-13, 6e-8,
+/// 6e-2, then O(1), and no value converged); measured, it stays below the bound.
+const KEEP_LOSS_OF_TOL: f64 = 1e-3;
+
 /// Orthogonalises `w` (whose column norms are `before`) against `v` and returns the
-/// coefficients: block classical Gram-Schmidt with a second pass unless every column kept at
-/// least 1/sqrt(2) of its norm (DGKS test).
-fn project_out(v: MatRef<'_, c64>, w: &mut Mat<c64>, before: &[f64]) -> Mat<c64> {
-    let mut coef = Mat::<c64>::zeros(v.ncols(), w.ncols());
+/// coefficients and the updates applied (1 or 2): block classical Gram-Schmidt with a second
+/// pass unless every column kept at least 1/sqrt(2) of its norm (DGKS test), whose update
+/// W -= V C2 is skipped where its Gram product shows every column orthogonal to `v` within
+/// `keep_loss`.
+fn project_out(
+    v: MatRef<'_, c64>,
+    w: &mut Mat<c64>,
+    before: &[f64],
+    keep_loss: f64,
+) -> (Mat<c64>, usize) {
     if v.ncols() == 0 {
-        return coef;
+        return (Mat::<c64>::zeros(0, w.ncols()), 0);
     }
-    for pass in 0..2 {
-        let c = gram(v, w.as_ref());
-        add_mul(w.as_mut(), v, c.as_ref(), -1.0);
-        coef += &c;
-        if pass == 0 {
-            let ok = col_norms(w.as_ref())
-                .iter()
-                .zip(before)
-                .all(|(&after, &b)| after >= std::f64::consts::FRAC_1_SQRT_2 * b);
-            if ok {
-                break;
-            }
-        }
+    let mut coef = gram(v, w.as_ref());
+    add_mul(w.as_mut(), v, coef.as_ref(), -1.0);
+    let after = col_norms(w.as_ref());
+    if after
+        .iter()
+        .zip(before)
+        .all(|(&a, &b)| a >= std::f64::consts::FRAC_1_SQRT_2 * b)
+    {
+        return (coef, 1);
     }
-    coef
+    let c2 = gram(v, w.as_ref());
+    if (0..w.ncols()).all(|j| col_norm(c2.as_ref(), j) <= keep_loss * after[j]) {
+        return (coef, 1);
+    }
+    add_mul(w.as_mut(), v, c2.as_ref(), -1.0);
+    coef += &c2;
+    (coef, 2)
 }
 
 /// Upper Cholesky factor R (G = R^H R) of a small Hermitian matrix and R^-1; None unless G is
@@ -640,7 +659,7 @@ fn fresh_block(
         fresh = op(fresh.as_ref())?;
     }
     let scale = col_norms(fresh.as_ref());
-    project_out(basis, &mut fresh, &scale);
+    project_out(basis, &mut fresh, &scale, KEEP_LOSS_OF_TOL * opts.tol);
     let (q, _) = orthonormalize(basis, fresh, &scale, rng, opts.real_start);
     Ok(q)
 }
@@ -770,7 +789,7 @@ pub fn block_krylov_schur(
             let scale = col_norms(w.as_ref());
             let vv = v.as_ref().subcols(0, nv);
             let tp = std::time::Instant::now();
-            let c = project_out(vv, &mut w, &scale);
+            let (c, _) = project_out(vv, &mut w, &scale, KEEP_LOSS_OF_TOL * opts.tol);
             prof[0] += tp.elapsed().as_secs_f64();
             h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
             if nv == space {
@@ -803,7 +822,7 @@ pub fn block_krylov_schur(
                 });
                 if severe {
                     let norms = col_norms(q.as_ref());
-                    let c2 = project_out(vv, &mut q, &norms);
+                    let (c2, _) = project_out(vv, &mut q, &norms, KEEP_LOSS_OF_TOL * opts.tol);
                     let ones = vec![1.0; add];
                     let (q3, r2) = orthonormalize(vv, q, &ones, &mut rng, opts.real_start);
                     let extra = &c2 * &r;
@@ -1141,6 +1160,60 @@ mod tests {
             .map(|j| col_norm((&got - &want).as_ref(), j) / col_norm(want.as_ref(), j))
             .fold(0.0, f64::max);
         assert!(err <= 1e-15, "in place against out of place: {err:e}");
+    }
+
+    /// Gram-Schmidt against a tall orthonormal basis: one update where the columns keep
+    /// most of their norms (DGKS) or where the second pass's Gram product shows them
+    /// orthogonal within the bound; two where it does not, because the columns cancelled
+    /// (rounding left along the basis) or because the basis itself has lost orthogonality
+    /// (which the norms alone would not show). The block ends orthogonal to the basis within
+    /// the bound and the coefficients reproduce it.
+    #[test]
+    fn gram_schmidt_updates_twice_only_where_the_measured_loss_needs_it() {
+        let mut rng = Rng(5);
+        let dim = CHUNK + 300;
+        let keep = 1e-13;
+        let clean = random_block(dim, 40, &mut rng, false).qr().compute_thin_Q();
+        // a basis with a loss of 1e-11 between two of its columns
+        let mut lossy = clean.clone();
+        for i in 0..dim {
+            lossy[(i, 7)] += clean[(i, 3)] * 1e-11;
+        }
+        let c = random_block(40, 8, &mut rng, false);
+        for (basis, outside, updates) in [
+            (&clean, 2.0, 1),
+            (&clean, 0.3, 1),
+            (&clean, 1e-9, 2),
+            (&lossy, 0.3, 2),
+        ] {
+            // each column: a part in span(basis), one of relative size `outside` outside it
+            let mut r = random_block(dim, 8, &mut rng, false);
+            let _ = project_out(clean.as_ref(), &mut r, &[f64::INFINITY; 8], 0.0);
+            let inside = basis * &c;
+            let w0 = Mat::<c64>::from_fn(dim, 8, |i, j| {
+                let scale = outside * col_norm(inside.as_ref(), j) / col_norm(r.as_ref(), j);
+                inside[(i, j)] + r[(i, j)] * scale
+            });
+            let before: Vec<f64> = (0..8).map(|j| col_norm(w0.as_ref(), j)).collect();
+            let mut w = w0.clone();
+            let (coef, ran) = project_out(basis.as_ref(), &mut w, &before, keep);
+            assert_eq!(ran, updates, "outside {outside}");
+            let left = gram(basis.as_ref(), w.as_ref());
+            for j in 0..8 {
+                let rel = col_norm(left.as_ref(), j) / col_norm(w.as_ref(), j);
+                assert!(rel <= keep, "outside {outside}, column {j}: {rel:e}");
+            }
+            let back = basis * &coef + &w;
+            let err = (0..8)
+                .map(|j| {
+                    (0..dim)
+                        .map(|i| (back[(i, j)] - w0[(i, j)]).norm())
+                        .fold(0.0, f64::max)
+                        / before[j]
+                })
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-14, "outside {outside}: {err:e}");
+        }
     }
 
     #[test]
