@@ -458,6 +458,13 @@ fn compress_basis(mut v: MatMut<'_, c64>, k: usize, z: MatRef<'_, c64>, bb: usiz
 /// 6e-2, then O(1), and no value converged); measured, it stays below the bound.
 const KEEP_LOSS_OF_TOL: f64 = 1e-3;
 
+/// The loss [`project_out`] may keep at tolerance `tol`: [`KEEP_LOSS_OF_TOL`] of it, and at
+/// most 1e-10 however loose the tolerance (a basis that far from orthonormal would no longer
+/// represent the operator's Krylov relation faithfully).
+fn keep_loss(tol: f64) -> f64 {
+    (KEEP_LOSS_OF_TOL * tol).min(1e-10)
+}
+
 /// Orthogonalises `w` (whose column norms are `before`) against `v` and returns the
 /// coefficients and the updates applied (1 or 2): block classical Gram-Schmidt with a second
 /// pass unless every column kept at least 1/sqrt(2) of its norm (DGKS test), whose update
@@ -659,7 +666,7 @@ fn fresh_block(
         fresh = op(fresh.as_ref())?;
     }
     let scale = col_norms(fresh.as_ref());
-    project_out(basis, &mut fresh, &scale, KEEP_LOSS_OF_TOL * opts.tol);
+    project_out(basis, &mut fresh, &scale, keep_loss(opts.tol));
     let (q, _) = orthonormalize(basis, fresh, &scale, rng, opts.real_start);
     Ok(q)
 }
@@ -789,7 +796,7 @@ pub fn block_krylov_schur(
             let scale = col_norms(w.as_ref());
             let vv = v.as_ref().subcols(0, nv);
             let tp = std::time::Instant::now();
-            let (c, _) = project_out(vv, &mut w, &scale, KEEP_LOSS_OF_TOL * opts.tol);
+            let (c, _) = project_out(vv, &mut w, &scale, keep_loss(opts.tol));
             prof[0] += tp.elapsed().as_secs_f64();
             h.as_mut().submatrix_mut(0, k, nv, bb).copy_from(&c);
             if nv == space {
@@ -822,7 +829,7 @@ pub fn block_krylov_schur(
                 });
                 if severe {
                     let norms = col_norms(q.as_ref());
-                    let (c2, _) = project_out(vv, &mut q, &norms, KEEP_LOSS_OF_TOL * opts.tol);
+                    let (c2, _) = project_out(vv, &mut q, &norms, keep_loss(opts.tol));
                     let ones = vec![1.0; add];
                     let (q3, r2) = orthonormalize(vv, q, &ones, &mut rng, opts.real_start);
                     let extra = &c2 * &r;
@@ -1170,9 +1177,12 @@ mod tests {
     /// the bound and the coefficients reproduce it.
     #[test]
     fn gram_schmidt_updates_twice_only_where_the_measured_loss_needs_it() {
+        // the default tolerance keeps 1e-13; a loose one no more than 1e-10
+        assert!((keep_loss(1e-10) / 1e-13 - 1.0).abs() < 1e-12);
+        assert_eq!(keep_loss(1e-2), 1e-10);
         let mut rng = Rng(5);
         let dim = CHUNK + 300;
-        let keep = 1e-13;
+        let keep = keep_loss(1e-10);
         let clean = random_block(dim, 40, &mut rng, false).qr().compute_thin_Q();
         // a basis with a loss of 1e-11 between two of its columns
         let mut lossy = clean.clone();
