@@ -109,11 +109,18 @@ fn cabs1(v: C64) -> f64 {
 /// is exactly zero (A singular to the last bit): [`solve6`] then finds the null vector.
 pub fn solve6_symmetric(a: &[[C64; 6]; 6], b: &CVec6) -> Option<CVec6> {
     let mut f = Sym6 {
-        re: a.map(|r| r.map(|v| v.re)),
-        im: a.map(|r| r.map(|v| v.im)),
+        re: [[0.0; 6]; 6],
+        im: [[0.0; 6]; 6],
         perm: [0, 1, 2, 3, 4, 5],
         two: [false; 6],
+        inv: [ZERO; 6],
     };
+    for i in 0..6 {
+        for j in 0..=i {
+            f.re[i][j] = a[i][j].re;
+            f.im[i][j] = a[i][j].im;
+        }
+    }
     // compile-time loop bounds per step (as in `solve6`); a 2x2 pivot skips a step
     let mut k = 0;
     while k < 6 {
@@ -140,6 +147,8 @@ struct Sym6 {
     perm: [usize; 6],
     /// `two[k]`: rows k, k + 1 hold a 2x2 pivot block.
     two: [bool; 6],
+    /// 1 / d_k of each 1x1 pivot (the solve multiplies by it).
+    inv: [C64; 6],
 }
 
 impl Sym6 {
@@ -220,8 +229,9 @@ impl Sym6 {
     /// Eliminates with the 1x1 pivot at K (nonzero).
     #[inline(always)]
     fn pivot1<const K: usize>(&mut self) {
-        let d = self.re[K][K] * self.re[K][K] + self.im[K][K] * self.im[K][K];
-        let (rr, ri) = (self.re[K][K] / d, -self.im[K][K] / d);
+        let d = 1.0 / (self.re[K][K] * self.re[K][K] + self.im[K][K] * self.im[K][K]);
+        let (rr, ri) = (self.re[K][K] * d, -self.im[K][K] * d);
+        self.inv[K] = C64::new(rr, ri);
         for j in K + 1..6 {
             let (ar, ai) = (self.re[j][K], self.im[j][K]);
             let (mr, mi) = (ar * rr - ai * ri, ar * ri + ai * rr);
@@ -275,7 +285,7 @@ impl Sym6 {
                 }
             }
             if w == 1 {
-                y[k] /= self.at(k, k);
+                y[k] *= self.inv[k];
             } else {
                 let akm1k = self.at(k + 1, k);
                 let akm1 = self.at(k, k) / akm1k;
