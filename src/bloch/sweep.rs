@@ -124,22 +124,22 @@ impl BlochSolver {
         } else {
             Vec::new()
         };
-        for c in 0..chunks {
-            let q = self.model.q;
-            // the first point of the sweep starts the follower with its own labels
-            let follow = |mut pts: Vec<BlochPoint>, f: &mut Option<BranchFollower>| {
-                let from = match (&*f, pts.first()) {
-                    (None, Some(first)) => {
-                        *f = Some(BranchFollower::new(first, q));
-                        1
-                    }
-                    _ => 0,
-                };
-                if let Some(f) = f {
-                    f.feed(&mut pts[from..]);
+        let q = self.model.q;
+        // the first point of the sweep starts the follower with its own labels
+        let follow = |mut pts: Vec<BlochPoint>, f: &mut Option<BranchFollower>| {
+            let from = match (&*f, pts.first()) {
+                (None, Some(first)) => {
+                    *f = Some(BranchFollower::new(first, q));
+                    1
                 }
-                pts
+                _ => 0,
             };
+            if let Some(f) = f {
+                f.feed(&mut pts[from..]);
+            }
+            pts
+        };
+        for c in 0..chunks {
             let (followed, next) = if c + 1 < chunks {
                 let (a, b) = rayon::join(|| follow(current, &mut follower), || solve_chunk(c + 1));
                 (a, Some(b?))
