@@ -602,6 +602,19 @@ fn a_stagnating_iteration_grows_its_block_and_converges() {
     assert!(v.max_rel_error <= 1e-12, "{}", v.max_rel_error);
 }
 
+/// A cluster larger than the block: 28 roots at one w (block 24). The verification restart
+/// locked the guard with the wanted set, so the first check after one fresh block found every
+/// wanted value converged, and the 4 members the full block had left out were never found
+/// (a random scan of larger blocks, session 15: 32 of 36 roots). The guard is now found
+/// again from the fresh block, and the missing members, nearer than it, converge first.
+#[test]
+fn a_verification_restart_finds_the_members_a_full_block_left_out() {
+    let c = Case::new(Lattice::sc(), [6, 4, 4], (0.942, 1.0, 0.0, 1.235), 1.689)
+        .nev(18)
+        .general(true);
+    assert_complete(&c, 36);
+}
+
 /// Vectors of a cluster carry its nearly degenerate neighbours at residual / gap (1e-5 here),
 /// which the rotation into Bloch waves must not take for a Bloch wave of its own. SC 2x4x3 at
 /// zeta 1e-6, rK 2, rD 0.5, Q 2, target 2, nev 30: TO and LA roots at kz = +-pi/3 lie 1.3e-6

@@ -916,14 +916,16 @@ pub fn block_krylov_schur(
             && (verifications == 0 || want.min(k) > verified_take)
             && ((verifications == 0 && b > b0) || at_risk(&sorted[..want.min(k)]))
         {
-            // lock the converged set, continue from a fresh random block. After a
-            // stagnation the guard is not locked but found again from the fresh block: the
-            // fresh Krylov space then resolves the spectrum out to the guard, and a missing
-            // member of a wanted cluster, nearer than the guard, converges first
-            let strong = verifications == 0 && b > b0 && want.min(k) > 1;
+            // lock the converged set but the guard, continue from a fresh random block. The
+            // guard must be found again from the fresh block, so the fresh Krylov space
+            // resolves the spectrum out to the guard, and a missing member of a wanted
+            // cluster, nearer than the guard, converges first. With the guard locked too,
+            // every wanted value had converged at the first check after one fresh block
+            // (SC 6x4x4 at zeta 0.94, rK 1, rD 0, Q 1.235, target 1.689, nev 18: a cluster
+            // of 24 filled the block, and 4 more members of it were never found)
             verifications += 1;
-            let take = want.min(k) - usize::from(strong);
-            verified_take = take;
+            let take = want.min(k) - usize::from(want.min(k) > 1);
+            verified_take = want.min(k);
             let bnew = b.min(space - take);
             if bnew > 0 && take + 2 * bnew <= cap {
                 let ysel = Mat::<c64>::from_fn(k, take, |r, c| y[(r, order[c])]);
