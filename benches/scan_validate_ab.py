@@ -6,7 +6,9 @@ with --general. Prints each case's exit status and time for both builds, marks c
 statuses differ, and counts failures (exit status 2: a mode off its Bloch root, or a Bloch
 root missing).
 
-    python3 benches/scan_validate_ab.py BASE_BINARY NEW_BINARY [SEED] [CASES]
+    python3 benches/scan_validate_ab.py BASE_BINARY NEW_BINARY [SEED] [CASES] [CELLS]
+
+CELLS (default 1:4) is the range of cells per axis, e.g. 4:6 for larger blocks.
 
 e.g. a worktree build of the previous commit against target/release/grainwave.
 """
@@ -15,11 +17,13 @@ if len(sys.argv) < 3:
     sys.exit(__doc__)
 random.seed(int(sys.argv[3]) if len(sys.argv) > 3 else 14)
 n = int(sys.argv[4]) if len(sys.argv) > 4 else 40
+lo, hi = (int(v) for v in (sys.argv[5] if len(sys.argv) > 5 else "1:4").split(":"))
 bins = {"base": sys.argv[1], "new": sys.argv[2]}
 res = {"base": [], "new": []}
+total = {"base": 0.0, "new": 0.0}
 for c in range(n):
     lat = random.choice(["fcc", "bcc", "sc"])
-    cells = ",".join(str(random.randint(1, 4)) for _ in range(3))
+    cells = ",".join(str(random.randint(lo, hi)) for _ in range(3))
     zeta = random.choice([0.0, 0.01, 0.3, 1.0, round(random.uniform(0, 3), 3)])
     rk = random.choice([0.0, round(random.uniform(0, 3), 3), 1.0])
     rd = random.choice([0.0, round(random.uniform(0, 3), 3), 0.5])
@@ -41,9 +45,10 @@ for c in range(n):
         except subprocess.TimeoutExpired:
             rc = "timeout"
         dt = time.time() - t
+        total[k] += dt
         res[k].append(rc)
         line.append(f"{k} rc={rc} {dt:.2f}s")
     flag = "" if res["base"][-1] == res["new"][-1] else "  <-- DIFFERENT"
     print(f"{c:3d} {' '.join(args[1:])}: {'; '.join(line)}{flag}", flush=True)
 for k in bins:
-    print(k, "failures:", sum(1 for r in res[k] if r != 0))
+    print(k, "failures:", sum(1 for r in res[k] if r != 0), f"total {total[k]:.1f} s")

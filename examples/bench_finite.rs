@@ -65,6 +65,14 @@ fn run_case(boundary: Boundary, n: usize, block: Option<usize>) {
         proportional: m.law.proportional_factor(),
         ..Default::default()
     };
+    let o = ModeOptions {
+        expected_cluster: if std::env::var_os("BENCH_NO_HINT").is_some() {
+            None
+        } else {
+            grainwave::finite::cluster_hint::expected_cluster(&m, &b, &o)
+        },
+        ..o
+    };
     let verbose = std::env::var_os("BENCH_VERBOSE").is_some();
     let sol = solve_modes(&mat, &o, |s| {
         if verbose {

@@ -4,9 +4,10 @@
 //! Times the factorisation (with its CPU seconds, kernel seconds and peak memory: first
 //! touches of fresh pages are kernel time) and solves with 1 and 24 right-hand sides.
 //!
-//!   cargo run --release --example bench_ordering -- periodic 6 [--colamd] [--leaf 24] [--solves K]
+//!   cargo run --release --example bench_ordering -- periodic 6 [--colamd] [--leaf 24] [--solves K] [--columns R]
 //!
-//! `--solves K` repeats the 24-column solve K times and reports the median.
+//! `--solves K` repeats the 24-column solve K times and reports the median (`--columns R`:
+//! R columns instead of 24).
 
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
@@ -83,9 +84,14 @@ fn main() {
         .position(|a| a == "--solves")
         .and_then(|i| args.get(i + 1))
         .map_or(1, |s| s.parse().expect("--solves K"));
+    let cols: usize = args
+        .iter()
+        .position(|a| a == "--columns")
+        .and_then(|i| args.get(i + 1))
+        .map_or(24, |s| s.parse().expect("--columns R"));
     let mut times: Vec<f64> = (0..solves.max(1))
         .map(|_| {
-            let mut x24 = rhs(24);
+            let mut x24 = rhs(cols);
             let t = Instant::now();
             lu.solve_in_place(x24.as_mut());
             t.elapsed().as_secs_f64()
@@ -95,7 +101,7 @@ fn main() {
     let ts24 = times[times.len() / 2];
     if solves > 1 {
         println!(
-            "24-column solves: fastest {:.4} s, median {ts24:.4} s, of {solves}",
+            "{cols}-column solves: fastest {:.4} s, median {ts24:.4} s, of {solves}",
             times[0]
         );
     }

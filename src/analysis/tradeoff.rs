@@ -281,7 +281,7 @@ pub fn finite_tradeoff(
     let mut rows = Vec::new();
     for &md in max_dims {
         for &tol in tols {
-            let opts = ModeOptions {
+            let mut opts = ModeOptions {
                 target,
                 nev,
                 tol,
@@ -291,6 +291,8 @@ pub fn finite_tradeoff(
                 max_cluster: 48,
                 ..Default::default()
             };
+            opts.expected_cluster =
+                crate::finite::cluster_hint::expected_cluster(model, &block, &opts);
             let t = Instant::now();
             let sol = solve_modes(&mat, &opts, |_| {});
             let seconds = t.elapsed().as_secs_f64();

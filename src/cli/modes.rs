@@ -2,6 +2,7 @@
 
 use crate::cli::common::{emit, flagify, Format, ModelArgs};
 use anyhow::{bail, Context, Result};
+use grainwave::finite::cluster_hint::expected_cluster;
 use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions, ModeSolution};
 use grainwave::model::LatticeKind;
 use std::io::IsTerminal;
@@ -31,8 +32,10 @@ pub struct BlockSearch {
     /// Relative residual tolerance of the iteration.
     #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tol: f64,
-    /// Krylov block size (default: 24 with a periodic axis, 8 for free blocks). Clusters
-    /// as large as the block trigger a verification pass that completes them.
+    /// Krylov block size. Default: on a fully periodic block at a target other than 0, one
+    /// more than the largest cluster the unit cell predicts among the wanted roots (within
+    /// 8..48); otherwise 24 with a periodic axis, 8 for free blocks. Clusters as large as
+    /// the block trigger a verification pass that completes them.
     #[arg(long, allow_negative_numbers = true)]
     pub block: Option<usize>,
     /// Krylov subspace size (default: max(2 nev + 4 block, 12 block, 120), at least 200 for a block of up to 12).
@@ -59,6 +62,8 @@ pub struct Prepared {
     pub target: f64,
     /// Assembly time [s].
     pub assembly: f64,
+    /// Time of the unit-cell prediction of the largest cluster (periodic blocks) [s].
+    pub cluster_hint: f64,
 }
 
 impl BlockSearch {
@@ -118,7 +123,7 @@ impl BlockSearch {
             model.lattice.kind(),
             LatticeKind::Fcc | LatticeKind::Bcc | LatticeKind::Sc
         );
-        let opts = ModeOptions {
+        let mut opts = ModeOptions {
             target,
             nev: a.nev,
             window,
@@ -133,6 +138,11 @@ impl BlockSearch {
             max_cluster: if periodic && cubic { 48 } else { 8 },
             ..Default::default()
         };
+        let t = Instant::now();
+        if opts.block.is_none() && !opts.dense {
+            opts.expected_cluster = expected_cluster(&model, &block, &opts);
+        }
+        let cluster_hint = t.elapsed().as_secs_f64();
         Ok(Prepared {
             model,
             block,
@@ -141,6 +151,7 @@ impl BlockSearch {
             window,
             target,
             assembly,
+            cluster_hint,
         })
     }
 }
@@ -228,6 +239,7 @@ pub fn run(a: Args) -> Result<()> {
         mat,
         opts,
         assembly,
+        cluster_hint,
         ..
     } = a.search.prepare()?;
     let (cells, boundary) = (block.cells(), block.boundary());
@@ -246,6 +258,13 @@ pub fn run(a: Args) -> Result<()> {
             mat.nnz(),
             assembly
         );
+        if let Some(c) = opts.expected_cluster {
+            eprintln!(
+                "the unit cell at the block's {} wave vectors predicts clusters of up to {c} roots \
+                 near the target (the default block size follows it), in {cluster_hint:.3} s",
+                block.len()
+            );
+        }
     }
     let bar = if std::io::stderr().is_terminal() && !verbose {
         let pb = indicatif::ProgressBar::new_spinner();
@@ -283,8 +302,8 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     let text = match a.format {
-        Format::Csv => to_csv(&sol, assembly, total),
-        Format::Json => to_json(&sol, &block, assembly, total)?,
+        Format::Csv => to_csv(&sol, assembly, cluster_hint, total),
+        Format::Json => to_json(&sol, &block, assembly, cluster_hint, total)?,
     };
     let drawn: Vec<_> = sol
         .modes
@@ -315,11 +334,12 @@ fn flag_error(e: grainwave::Error) -> anyhow::Error {
     flagify(e)
 }
 
-fn to_csv(sol: &ModeSolution, assembly: f64, total: f64) -> String {
+fn to_csv(sol: &ModeSolution, assembly: f64, cluster_hint: f64, total: f64) -> String {
     let mut s = format!(
-        "# path: {}\n# timings_s: assembly={:.6} factorization={:.6} iteration={:.6} total={:.6}\n",
+        "# path: {}\n# timings_s: assembly={:.6} cluster_hint={:.6} factorization={:.6} iteration={:.6} total={:.6}\n",
         sol.path,
         assembly,
+        cluster_hint,
         sol.timings.factorization,
         sol.timings.iteration + sol.timings.postprocess,
         total
@@ -334,7 +354,13 @@ fn to_csv(sol: &ModeSolution, assembly: f64, total: f64) -> String {
     s
 }
 
-fn to_json(sol: &ModeSolution, block: &Block, assembly: f64, total: f64) -> Result<String> {
+fn to_json(
+    sol: &ModeSolution,
+    block: &Block,
+    assembly: f64,
+    cluster_hint: f64,
+    total: f64,
+) -> Result<String> {
     use serde_json::json;
     let modes: Vec<_> = sol
         .modes
@@ -348,6 +374,7 @@ fn to_json(sol: &ModeSolution, block: &Block, assembly: f64, total: f64) -> Resu
         "modes": modes,
         "timings": {
             "assembly": assembly,
+            "cluster_hint": cluster_hint,
             "factorization": sol.timings.factorization,
             "iteration": sol.timings.iteration + sol.timings.postprocess,
             "total": total,

@@ -708,7 +708,7 @@ pub fn run(a: Args) -> Result<()> {
             );
         }
         let periodic = bs.boundary.contains(&Boundary::Periodic);
-        let opts = ModeOptions {
+        let mut opts = ModeOptions {
             target: ms.target,
             nev: ms.nev,
             window: ms.window,
@@ -718,6 +718,10 @@ pub fn run(a: Args) -> Result<()> {
             max_cluster: max_cluster(periodic),
             ..Default::default()
         };
+        if !opts.dense {
+            opts.expected_cluster =
+                grainwave::finite::cluster_hint::expected_cluster(&scene.model, &block, &opts);
+        }
         let pb = progress.spinner(format!("{} DOF: factorising", mat.n));
         let sol = solve_modes(&mat, &opts, |s| {
             if let Some(pb) = &pb {

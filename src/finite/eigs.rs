@@ -19,6 +19,7 @@
 
 use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
+use crate::finite::cluster_hint::MIN_PREDICTED_BLOCK;
 use crate::finite::frontal::{FrontalLu, Ordering};
 use crate::qep::shift_invert::{
     block_krylov_schur, KrylovOptions, KrylovOutcome, KrylovProgress, Wanted, STALL_RESTARTS,
@@ -64,7 +65,8 @@ pub struct ModeOptions {
     pub window: Option<(f64, f64)>,
     /// Relative Ritz residual tolerance.
     pub tol: f64,
-    /// Block size (None: `max_cluster` within [4, 24]).
+    /// Block size (None: `expected_cluster` + 1 within [8, 48] where it is known, else
+    /// `max_cluster` within [4, 24]).
     pub block: Option<usize>,
     /// Krylov subspace size (None: max(2 nev + 4 block, 12 block, 120), at least 200 for a
     /// block of up to 12).
@@ -80,6 +82,10 @@ pub struct ModeOptions {
     pub proportional: Option<f64>,
     /// Largest degenerate cluster the block's symmetry allows (sets the default block size).
     pub max_cluster: usize,
+    /// Largest cluster the iteration is expected to meet, where it is known beforehand (a
+    /// periodic block: [`crate::finite::cluster_hint::expected_cluster`]); sets the default
+    /// block size in place of `max_cluster`.
+    pub expected_cluster: Option<usize>,
     /// Sparse factorisation of the shifted matrix.
     pub factorization: Factorization,
     /// A small block (at most [`WHOLE_SPACE_RETRY`] roots) whose restarted iteration stalls
@@ -159,6 +165,7 @@ impl Default for ModeOptions {
             general: false,
             proportional: None,
             max_cluster: 16,
+            expected_cluster: None,
             factorization: Factorization::NestedDissection,
             stall_fallback: true,
             omit_removed_zeros: false,
@@ -281,7 +288,7 @@ fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
 /// computed roots scatter by ~sqrt(eps)), or when they tie in distance from the target. An
 /// absolute 1e-7 for all roots joined distinct slow overdamped roots (SC 4x1x2 at zeta 3,
 /// rK 0.01, rD 3: 34 roots at 5.5556e-4j, 3e-6 apart relative) into one cluster.
-fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
+pub(crate) fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
     let (da, db) = ((a - w0).norm(), (b - w0).norm());
     (a - b).norm() <= o.cluster_tol * a.norm().max(b.norm())
         || both_zero(a, b)
@@ -289,7 +296,7 @@ fn same_cluster(a: C64, b: C64, w0: C64, o: &ModeOptions) -> bool {
 }
 
 /// Size of the largest group of (numerically) equal values.
-fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
+pub(crate) fn largest_cluster(ws: &[C64], o: &ModeOptions) -> usize {
     let mut reps: Vec<(C64, usize)> = Vec::new();
     for &w in ws {
         match reps.iter_mut().find(|(r, _)| {
@@ -537,10 +544,15 @@ fn max_block(o: &ModeOptions, b: usize) -> usize {
 /// after 300 restarts, 49 s, with block 24; 7.5 s with 48).
 const AUTO_MAX_BLOCK: usize = 48;
 
-/// Default block size: the largest cluster the symmetry allows, within [4, 24] (larger
-/// clusters are completed by the verification pass of the Krylov iteration).
+/// Default block size: one more than the largest cluster expected, where it is known (within
+/// [8, 48]: no cluster then fills the block, which would call for a verification restart that
+/// finds the guard again from a fresh block), else the largest cluster the symmetry allows
+/// (within [4, 24]; larger clusters are completed by the verification).
 fn default_block(o: &ModeOptions) -> usize {
-    o.block.unwrap_or(o.max_cluster.clamp(4, 24))
+    o.block.unwrap_or(match o.expected_cluster {
+        Some(c) => (c + 1).clamp(MIN_PREDICTED_BLOCK, AUTO_MAX_BLOCK),
+        None => o.max_cluster.clamp(4, 24),
+    })
 }
 
 /// Default subspace: max(2 want + 4 b, 12 b, 120), and at least 200 for blocks of up to 12
@@ -1933,6 +1945,7 @@ fn iterate_qep(
             out.block,
             out.verified,
             !null.is_empty(),
+            o.expected_cluster,
             messages,
             log,
         );
@@ -2232,12 +2245,14 @@ fn rigid_description(rigid: &[Vec<f64>], mechanisms: usize) -> String {
 }
 
 /// Warns when a returned cluster is as large as the block. `deflated`: the exact zeros are the
-/// deflated null vectors, complete by construction, and are not counted.
+/// deflated null vectors, complete by construction, and are not counted. `predicted`: the
+/// largest cluster the unit cell predicts; a verified cluster within it is only logged.
 fn cluster_warning(
     modes: &[FiniteMode],
     block: usize,
     verified: bool,
     deflated: bool,
+    predicted: Option<usize>,
     messages: &mut Vec<String>,
     log: &mut dyn FnMut(&str),
 ) {
@@ -2250,6 +2265,15 @@ fn cluster_warning(
     }
     if let Some((_, &c)) = counts.iter().max_by_key(|(_, &c)| c) {
         if c >= block {
+            if let Some(p) = predicted.filter(|&p| verified && c <= p) {
+                // as the unit cell says: a progress line, not a warning
+                log(&format!(
+                    "a cluster of {c} modes filled the block ({block}), as the unit cell \
+                     predicts (clusters of up to {p} here); a restart from a fresh random \
+                     block orthogonal to the converged modes found no further members"
+                ));
+                return;
+            }
             let m = if verified {
                 format!(
                     "a cluster of {c} modes reached the block size {block}; a restart from a \
@@ -2656,6 +2680,7 @@ fn solve_proportional(
             out.block,
             out.verified,
             !null.is_empty(),
+            o.expected_cluster,
             &mut messages,
             log,
         );
