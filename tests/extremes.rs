@@ -311,6 +311,63 @@ fn a_free_mode_on_the_simple_cubic_zone_edge_is_exact_under_heavy_damping() {
     }
 }
 
+/// The free rotation about x on the simple cubic zone edge ky = kz = pi/2 at rK = 0, where
+/// null K (the three rotations) and null D meet: 4 exact zeros (one free mode, a defective
+/// double root, and two simple zeros beside decay roots). The companion split the double
+/// root into +-4.2e-9 and mixed its vector with the simple zeros' (0.6 % of its mass left
+/// on the free rotation), so the point failed its checks with backward errors of 1.7e-9
+/// and the finite block SC 5x4x4 counted a Bloch root missing (a random scan, session 15).
+/// The zeros are now counted from the structure, dim null K + dim (null K ∩ null D).
+#[test]
+fn structural_zeros_on_the_simple_cubic_zone_edge_are_exact() {
+    let h = std::f64::consts::FRAC_PI_2;
+    for (zeta, q) in [(1.0, 0.582), (0.3, 2.0), (3.0, 0.1)] {
+        let model = Model::new(
+            Lattice::sc(),
+            ContactLaw::nondimensional(zeta, 0.0, 0.5).unwrap(),
+            q,
+        )
+        .unwrap();
+        for kx in [0.3, 1.0, 0.6 * std::f64::consts::PI, 2.5] {
+            for path in [PathChoice::Auto, PathChoice::Dense] {
+                let mut s = BlochSolver::new(model.clone()).unwrap();
+                s.path = path;
+                let p = s.solve([kx, h, h], None).unwrap();
+                let name = format!("zeta {zeta} Q {q} kx {kx} {path:?}");
+                assert!(p.verified, "{name}: unverified");
+                let roots = p.all_roots();
+                let zeros = roots.iter().filter(|r| r.omega.norm() == 0.0).count();
+                assert_eq!(
+                    zeros,
+                    4,
+                    "{name}: {:?}",
+                    roots.iter().map(|r| r.omega).collect::<Vec<_>>()
+                );
+                assert!(
+                    roots
+                        .iter()
+                        .all(|r| r.omega.norm() == 0.0 || r.omega.norm() > 1e-3),
+                    "{name}"
+                );
+                assert!(
+                    p.max_backward_error() <= 1e-14,
+                    "{name}: {:e}",
+                    p.max_backward_error()
+                );
+                // the free mode: both of its roots zero, on the rotation about x alone
+                let free: Vec<_> = p
+                    .modes
+                    .iter()
+                    .filter(|m| m.root.omega.norm() == 0.0 && m.partner.omega.norm() == 0.0)
+                    .collect();
+                assert_eq!(free.len(), 1, "{name}");
+                let u = free[0].root.vector;
+                assert!((u[3].norm() - 1.0).abs() <= 1e-12, "{name}: {u:?}");
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- physical unit scales
 
 /// (label, radius [m], mass [kg]): 1e-9 to 1e9 around a glass bead and a boulder.

@@ -354,9 +354,7 @@ fn snap_free_modes(q: &BlochQep, modes: &mut [RawMode]) {
 /// R k = (2 pi / 3, pi / 2, pi / 2) in double precision, where the companion's vectors of
 /// the pair w = +-5.1e-9 carry errors of 1e-7 (true roots 0 and 3e-14j).
 fn free_vector(q: &BlochQep, l: C64, x: &CVec6) -> Option<CVec6> {
-    let scale: f64 = (0..6)
-        .map(|i| (q.stiffness[i][i] + q.damping[i][i]) / q.m[i])
-        .sum();
+    let scale = free_scale(q);
     if scale == 0.0 || cabs(l) > 1e-6 * scale.sqrt() {
         return None;
     }
@@ -564,10 +562,64 @@ const ZERO_ROOT: f64 = 100.0 * f64::EPSILON;
 /// How far (relative) a cluster's refined root may move from the cluster's mean.
 const STAYED: f64 = 1e-6;
 
+/// The exact zero roots of the QEP, from its structure: with M > 0 and K, D positive
+/// semidefinite, w = 0 has algebraic multiplicity dim null K + dim (null K ∩ null D). A
+/// vector of null K that D annihilates too starts a Jordan chain of two (a free mode: a
+/// defective double root), the rest of null K a chain of one (a simple zero beside its
+/// decay root). Returns M-orthonormal vectors of both kinds, (free, simple): null K from
+/// Jacobi on M^-1/2 K M^-1/2, split by D restricted to it, with null meaning a form below
+/// [`FREE_FORM`] of the scale, as in [`free_vector`].
+fn structural_zeros(q: &BlochQep) -> (Vec<CVec6>, Vec<CVec6>) {
+    let scale = free_scale(q);
+    let null_form = FREE_FORM * scale;
+    let sm: [f64; 6] = q.m.map(|v| 1.0 / v.sqrt());
+    let a: [[f64; 6]; 6] =
+        std::array::from_fn(|i| std::array::from_fn(|j| sm[i] * q.stiffness[i][j] * sm[j]));
+    let (mu, v) = jacobi6(a);
+    let null_k: Vec<[f64; 6]> = (0..6)
+        .filter(|&j| mu[j] <= null_form)
+        .map(|j| std::array::from_fn(|i| sm[i] * v[i][j]))
+        .collect();
+    let c = null_k.len();
+    if c == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    // D on null K, padded with uncoupled huge entries (Jacobi never mixes them in)
+    let mut b = [[0.0; 6]; 6];
+    for (r, row) in b.iter_mut().enumerate().skip(c) {
+        row[r] = 1e300 * (r + 1) as f64;
+    }
+    for x in 0..c {
+        for y in 0..c {
+            b[x][y] = (0..6)
+                .map(|i| null_k[x][i] * (0..6).map(|t| q.damping[i][t] * null_k[y][t]).sum::<f64>())
+                .sum();
+        }
+    }
+    let (beta, w) = jacobi6(b);
+    let (mut free, mut simple) = (Vec::new(), Vec::new());
+    for j in 0..c {
+        let z: CVec6 = real6(|i| (0..c).map(|x| null_k[x][i] * w[x][j]).sum());
+        if beta[j] <= null_form {
+            free.push(z);
+        } else {
+            simple.push(z);
+        }
+    }
+    (free, simple)
+}
+
+/// The frequency scale of the null tests: sum_i (K_ii + D_ii) / m_i.
+fn free_scale(q: &BlochQep) -> f64 {
+    (0..6)
+        .map(|i| (q.stiffness[i][i] + q.damping[i][i]) / q.m[i])
+        .sum()
+}
+
 fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
     let d: Vec<Vec<f64>> = q.damping.iter().map(|r| r.to_vec()).collect();
     let k: Vec<Vec<f64>> = q.stiffness.iter().map(|r| r.to_vec()).collect();
-    let pairs = companion_eig(&q.m, &d, &k)?;
+    let mut pairs = companion_eig(&q.m, &d, &k)?;
     // a clearly complex root that refines onto the real axis must still be nearer to its
     // companion root than to any other: the second copy of a double complex root can converge
     // to another branch's real root (BCC [001], zeta 1: a TA pair onto a TO root 0.48 away).
@@ -580,9 +632,46 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
         !(l.im.abs() > 1e-3 * cabs(l) && p.im == 0.0)
             || all.iter().all(|&r| r == l || cabs(p - r) > dist)
     };
-    // representatives: Im lambda > 0 (the conjugates follow exactly), and real roots
+    // the structure's zeros, where the companion's smallest roots are that many tiny ones:
+    // exactly 0 with exact vectors. The companion splits a free mode's double zero by
+    // sqrt(eps) and mixes its vector with the simple zeros' (SC at R k = (0.6 pi, pi/2,
+    // pi/2) in double precision, zeta 1, rK 0, rD 0.5, Q 0.582: a pair at +-4.2e-9 whose
+    // vectors kept 0.6 % of their mass on the free rotation, so no test on them alone
+    // could find it)
     let mut modes = Vec::new();
     let mut reals: Vec<(C64, CVec6)> = Vec::new();
+    let tiny = 1e-6 * free_scale(q).sqrt();
+    if refine && pairs.iter().any(|p| cabs(p.0) <= tiny) {
+        let (free, simple) = structural_zeros(q);
+        let z = 2 * free.len() + simple.len();
+        let mut by_size: Vec<usize> = (0..pairs.len()).collect();
+        by_size.sort_by(|&a, &b| cabs(pairs[a].0).total_cmp(&cabs(pairs[b].0)));
+        if z > 0 && z < pairs.len() && cabs(pairs[by_size[z - 1]].0) <= tiny {
+            let mut drop = vec![false; pairs.len()];
+            for &i in &by_size[..z] {
+                drop[i] = true;
+            }
+            let mut at = 0;
+            pairs.retain(|_| {
+                at += 1;
+                !drop[at - 1]
+            });
+            for mut y in free {
+                normalize(&mut y);
+                modes.push(RawMode {
+                    slow: (ZERO, y),
+                    fast: (ZERO, y),
+                    overdamped: false,
+                    slow_residual: f64::NAN,
+                });
+            }
+            for mut y in simple {
+                normalize(&mut y);
+                reals.push((ZERO, y));
+            }
+        }
+    }
+    // representatives: Im lambda > 0 (the conjugates follow exactly), and real roots
     for (l, x) in pairs {
         let mut x6: CVec6 = std::array::from_fn(|i| x[i]);
         normalize(&mut x6);
