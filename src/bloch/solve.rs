@@ -651,11 +651,12 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
             for &i in &by_size[..z] {
                 drop[i] = true;
             }
-            let mut at = 0;
-            pairs.retain(|_| {
-                at += 1;
-                !drop[at - 1]
-            });
+            pairs = pairs
+                .into_iter()
+                .zip(drop)
+                .filter(|(_, d)| !d)
+                .map(|(p, _)| p)
+                .collect();
             for mut y in free {
                 normalize(&mut y);
                 modes.push(RawMode {

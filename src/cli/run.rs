@@ -161,7 +161,10 @@ fn plan(scene: &Scene) -> Result<Plan> {
             }
         }
         // the finite solver's defaults (finite::eigs): block = max_cluster in [4, 24],
-        // subspace max(2 nev + 4 block, 12 block, 120), at least 200 for a block of up to 12
+        // subspace max(2 nev + 4 block, 12 block, 120), at least 200 for a block of up to 12.
+        // A fully periodic block's block comes from the unit cell (finite::cluster_hint):
+        // smaller, or above 24 only where a wanted cluster has more than 24 roots (then its
+        // basis is larger than estimated here, by the same factor)
         let periodic = b.boundary.contains(&Boundary::Periodic);
         let bs = max_cluster(periodic).clamp(4, 24);
         let nev = if m.window.is_some() { 20 } else { m.nev };

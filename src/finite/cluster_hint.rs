@@ -136,13 +136,11 @@ mod tests {
     /// cluster the finite solver actually returns (12, found whole by the iteration).
     #[test]
     fn the_prediction_is_the_cluster_the_block_returns() {
-        let l = Lattice::fcc();
-        let m = Model::new(
-            l.clone(),
+        let (l, law) = (
+            Lattice::fcc(),
             ContactLaw::nondimensional(0.05, 1.0, 0.5).unwrap(),
-            0.4,
-        )
-        .unwrap();
+        );
+        let m = Model::new(l.clone(), law, 0.4).unwrap();
         let b = Block::uniform(&l, [4, 4, 4], Boundary::Periodic).unwrap();
         let o = ModeOptions {
             max_cluster: 48,
