@@ -29,7 +29,7 @@ pub const MIN_PREDICTED_BLOCK: usize = 8;
 
 /// Linearisations up to this many default subspaces keep the symmetry's block (see
 /// [`expected_cluster`]).
-const SMALL_SPACE: usize = 8;
+pub const SMALL_SPACE: usize = 8;
 
 /// The largest cluster among the roots the iteration for `o` must converge (the nev nearest
 /// the target with their cut clusters completed, and the guard's cluster beyond them), from
