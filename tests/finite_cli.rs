@@ -53,6 +53,46 @@ fn json_has_modes_and_timings() {
     assert_eq!(v["dof"].as_u64().unwrap(), 6 * 16);
 }
 
+/// A periodic block takes its Krylov block from the unit cell: FCC 4^3 near what0 = 1 has
+/// clusters of 12 there, so the block is 13 (24 with `--block 24`, the symmetry's default),
+/// `-v` says what was predicted, and the JSON timings carry the prediction's time.
+#[test]
+fn a_periodic_block_takes_its_block_from_the_unit_cell() {
+    let base = [
+        "--lattice",
+        "fcc",
+        "--cells",
+        "4,4,4",
+        "--boundary",
+        "periodic",
+        "--zeta",
+        "0.05",
+        "--rk",
+        "1",
+        "--rd",
+        "0.5",
+        "--target",
+        "1",
+        "--nev",
+        "20",
+        "--format",
+        "json",
+    ];
+    let (code, out, err) = run(&[&base[..], &["-v"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("predicts clusters of up to 12 roots"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["block_size"].as_u64(), Some(13));
+    assert!(v["timings"]["cluster_hint"].as_f64().unwrap() >= 0.0);
+    let n = v["modes"].as_array().unwrap().len();
+    assert_eq!(n, 24);
+    let (code, out, err) = run(&[&base[..], &["--block", "24"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let w: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(w["block_size"].as_u64(), Some(24));
+    assert_eq!(w["modes"].as_array().unwrap().len(), n);
+}
+
 #[test]
 fn csv_rows_and_proportional_path_in_verbose() {
     let (code, out, err) = run(&[
