@@ -58,26 +58,10 @@ fn json_has_modes_and_timings() {
 /// `-v` says what was predicted, and the JSON timings carry the prediction's time.
 #[test]
 fn a_periodic_block_takes_its_block_from_the_unit_cell() {
-    let base = [
-        "--lattice",
-        "fcc",
-        "--cells",
-        "4,4,4",
-        "--boundary",
-        "periodic",
-        "--zeta",
-        "0.05",
-        "--rk",
-        "1",
-        "--rd",
-        "0.5",
-        "--target",
-        "1",
-        "--nev",
-        "20",
-        "--format",
-        "json",
-    ];
+    let base: Vec<&str> = "--lattice fcc --cells 4,4,4 --boundary periodic --zeta 0.05 --rk 1 \
+                           --rd 0.5 --target 1 --nev 20 --format json"
+        .split_whitespace()
+        .collect();
     let (code, out, err) = run(&[&base[..], &["-v"]].concat());
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("predicts clusters of up to 12 roots"), "{err}");
