@@ -2,7 +2,7 @@
 
 use crate::cli::common::{emit, flagify, Format, ModelArgs};
 use anyhow::{bail, Context, Result};
-use grainwave::finite::cluster_hint::expected_cluster;
+use grainwave::finite::cluster_hint::predict;
 use grainwave::finite::{solve_modes, Block, Boundary, Matrices, ModeOptions, ModeSolution};
 use grainwave::model::LatticeKind;
 use std::io::IsTerminal;
@@ -139,9 +139,7 @@ impl BlockSearch {
             ..Default::default()
         };
         let t = Instant::now();
-        if opts.block.is_none() && !opts.dense {
-            opts.expected_cluster = expected_cluster(&model, &block, &opts);
-        }
+        predict(&model, &block, &mut opts);
         let cluster_hint = t.elapsed().as_secs_f64();
         Ok(Prepared {
             model,
@@ -263,6 +261,20 @@ pub fn run(a: Args) -> Result<()> {
                 "the unit cell at the block's {} wave vectors predicts clusters of up to {c} roots \
                  near the target (the default block size follows it), in {cluster_hint:.3} s",
                 block.len()
+            );
+        }
+        if let (Some(spec), Some((a, b))) = (&opts.spectrum, opts.window) {
+            let inside: Vec<_> = spec
+                .0
+                .iter()
+                .filter(|w| grainwave::finite::eigs::in_window(**w, a, b, opts.cluster_tol))
+                .collect();
+            eprintln!(
+                "the unit cell at the block's {} wave vectors gives its spectrum: {} roots in the \
+                 window, up to Im w = {:.4e}, in {cluster_hint:.3} s",
+                block.len(),
+                inside.len(),
+                inside.iter().map(|w| w.im).fold(0.0, f64::max)
             );
         }
     }

@@ -721,10 +721,7 @@ pub fn run(a: Args) -> Result<()> {
             max_cluster: max_cluster(periodic),
             ..Default::default()
         };
-        if !opts.dense {
-            opts.expected_cluster =
-                grainwave::finite::cluster_hint::expected_cluster(&scene.model, &block, &opts);
-        }
+        grainwave::finite::cluster_hint::predict(&scene.model, &block, &mut opts);
         let pb = progress.spinner(format!("{} DOF: factorising", mat.n));
         let sol = solve_modes(&mat, &opts, |s| {
             if let Some(pb) = &pb {

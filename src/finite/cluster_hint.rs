@@ -15,7 +15,9 @@
 //! The prediction only sizes the block: completeness is still proved by the iteration's own
 //! guard, and a cluster that fills the block is still verified, whatever the prediction says.
 
-use super::eigs::{default_subspace, largest_cluster, same_cluster, ModeOptions, ZERO_ROOT_TOL};
+use super::eigs::{
+    default_subspace, largest_cluster, same_cluster, ModeOptions, Spectrum, ZERO_ROOT_TOL,
+};
 use super::Block;
 use crate::bloch::BlochSolver;
 use crate::model::Model;
@@ -51,6 +53,28 @@ pub fn expected_cluster(model: &Model, block: &Block, o: &ModeOptions) -> Option
     if o.window.is_some() || o.target == 0.0 || space <= SMALL_SPACE * default {
         return None;
     }
+    let roots = block_spectrum(model, block)?;
+    Some(cluster_to_resolve(&roots, o))
+}
+
+/// Sets what the unit cell predicts for the solve `o` on `block`: a window gets the block's
+/// spectrum (where the strip search looks, [`crate::finite::strip`]), a target without a
+/// block size of the user's gets [`expected_cluster`]. Nothing for the dense path.
+pub fn predict(model: &Model, block: &Block, o: &mut ModeOptions) {
+    if o.dense {
+        return;
+    }
+    if o.window.is_some() {
+        o.spectrum = block_spectrum(model, block).map(|v| Spectrum(std::sync::Arc::new(v)));
+    } else if o.block.is_none() {
+        o.expected_cluster = expected_cluster(model, block, o);
+    }
+}
+
+/// The whole spectrum of a periodic block (every axis periodic): the unit cell's twelve
+/// roots at each of its allowed wave vectors, 2 x DOF roots with their multiplicities. None
+/// for a block with a free axis, or if a unit-cell solve fails.
+pub fn block_spectrum(model: &Model, block: &Block) -> Option<Vec<C64>> {
     let ks = block.allowed_wave_vectors().ok()?;
     let solver = BlochSolver::new(model.clone()).ok()?;
     let per_k: Vec<Vec<C64>> = ks
@@ -62,8 +86,7 @@ pub fn expected_cluster(model: &Model, block: &Block, o: &ModeOptions) -> Option
         })
         .collect::<crate::Result<_>>()
         .ok()?;
-    let roots: Vec<C64> = per_k.into_iter().flatten().collect();
-    Some(cluster_to_resolve(&roots, o))
+    Some(per_k.into_iter().flatten().collect())
 }
 
 /// The largest cluster among `roots` that the iteration for the `o.nev` roots nearest

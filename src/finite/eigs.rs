@@ -17,6 +17,7 @@
 //! cuts, one more (guard) Ritz value must converge so that the cut is a real gap, and the
 //! block size is at least the largest cluster the block's symmetry allows.
 
+use super::strip;
 use crate::error::{Error, Result};
 use crate::finite::assemble::Matrices;
 use crate::finite::cluster_hint::MIN_PREDICTED_BLOCK;
@@ -59,10 +60,18 @@ impl std::fmt::Display for ModePath {
 pub struct ModeOptions {
     /// Target frequency what0 (real, finite).
     pub target: f64,
+    /// Imaginary part of the target (a decay rate, what units; 0 for a user's target). The
+    /// strip search of a window ([`crate::finite::strip`]) sets it to move its shifts up
+    /// the strip, in nev mode on the QEP path.
+    pub target_im: f64,
     /// Number of modes nearest the target (extended to whole clusters).
     pub nev: usize,
     /// Instead of nev: all modes with Re w in [a, b].
     pub window: Option<(f64, f64)>,
+    /// How high up the strip a window's own search climbs (None: as high as the in-window
+    /// roots it meets). Set from a known spectrum on large blocks, where the strip search
+    /// ([`crate::finite::strip`]) reaches the roots above it.
+    pub window_height: Option<f64>,
     /// Relative Ritz residual tolerance.
     pub tol: f64,
     /// Block size (None: `expected_cluster` + 1 within [8, 48] where it is known, else
@@ -99,6 +108,28 @@ pub struct ModeOptions {
     /// space solves, which need only the others: FCC 6^3 at rK 0 would otherwise return its
     /// 5,184 free-rotation zeros with a vector each (430 MB).
     pub omit_removed_zeros: bool,
+    /// The block's whole spectrum, where it is known beforehand (a uniform periodic block:
+    /// the unit cell's roots at its allowed wave vectors,
+    /// [`crate::finite::cluster_hint::block_spectrum`]). A window uses it to place its
+    /// strip search at the heavily damped roots its first search cannot reach.
+    pub spectrum: Option<Spectrum>,
+}
+
+/// A predicted spectrum, shared between option copies without copying it.
+#[derive(Clone)]
+pub struct Spectrum(pub std::sync::Arc<Vec<C64>>);
+
+impl std::fmt::Debug for Spectrum {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Spectrum({} roots)", self.0.len())
+    }
+}
+
+impl ModeOptions {
+    /// The target as a complex frequency.
+    pub fn target_c(&self) -> C64 {
+        C64::new(self.target, self.target_im)
+    }
 }
 
 /// Which sparse LU factorises Q(s) (or K - sigma M).
@@ -154,8 +185,10 @@ impl Default for ModeOptions {
     fn default() -> Self {
         Self {
             target: 1.0,
+            target_im: 0.0,
             nev: 20,
             window: None,
+            window_height: None,
             tol: 1e-10,
             block: None,
             max_dim: None,
@@ -169,6 +202,7 @@ impl Default for ModeOptions {
             factorization: Factorization::NestedDissection,
             stall_fallback: true,
             omit_removed_zeros: false,
+            spectrum: None,
         }
     }
 }
@@ -248,15 +282,23 @@ fn check_options(mat: &Matrices, o: &ModeOptions) -> Result<()> {
 /// Picks the final modes from roots (omega, x): nev nearest the target (whole clusters) or
 /// all in the window. Returns indices in distance order with cluster ids.
 fn select(roots: &[C64], o: &ModeOptions) -> Vec<(usize, usize)> {
-    let w0 = C64::new(o.target, 0.0);
+    let w0 = o.target_c();
     let mut idx: Vec<usize> = (0..roots.len()).collect();
     let dist = |i: usize| (roots[i] - w0).norm();
     idx.sort_by(|&a, &b| dist(a).total_cmp(&dist(b)));
     let keep: Vec<usize> = match o.window {
-        Some((a, b)) => idx
-            .into_iter()
-            .filter(|&i| in_window(roots[i], a, b, o.cluster_tol))
-            .collect(),
+        Some((a, b)) => {
+            // a capped search returns its disk only: the strip search has the rest
+            let c = C64::new(0.5 * (a + b), 0.0);
+            let rim = o.window_height.map_or(f64::INFINITY, |h| {
+                window_reach(a, b, o.cluster_tol, h) * (1.0 + 1e-9)
+            });
+            idx.into_iter()
+                .filter(|&i| {
+                    in_window(roots[i], a, b, o.cluster_tol) && (roots[i] - c).norm() <= rim
+                })
+                .collect()
+        }
         None => {
             let mut p = o.nev.min(idx.len());
             while p < idx.len() && same_cluster(roots[idx[p - 1]], roots[idx[p]], w0, o) {
@@ -338,7 +380,7 @@ pub fn in_window(w: C64, a: f64, b: f64, rel: f64) -> bool {
 
 /// How far from the window's centre the roots that [`in_window`] counts in can lie, when the
 /// highest of them is at Im w = `im_max`: the wanted disk must reach that far.
-fn window_reach(a: f64, b: f64, rel: f64, im_max: f64) -> f64 {
+pub(crate) fn window_reach(a: f64, b: f64, rel: f64, im_max: f64) -> f64 {
     let mut edge = window_slack(a, b, rel);
     if a == 0.0 || b == 0.0 {
         edge = edge.max(AXIS_SLACK * a.abs().max(b.abs()).hypot(im_max));
@@ -644,6 +686,26 @@ pub fn solve_modes(
     if let Some(m) = &window_note {
         log(m);
     }
+    // a known spectrum caps a large block's window search where its disk would hold too
+    // many roots: the strip search reaches the ones above (see `strip`)
+    let capped;
+    let o = match (o.window, &o.spectrum) {
+        (Some((a, b)), Some(spec))
+            if !o.dense && o.window_height.is_none() && 2 * mat.n > WHOLE_SPACE_WINDOW =>
+        {
+            match strip::main_height(&spec.0, a, b, o.cluster_tol) {
+                Some(h) => {
+                    capped = ModeOptions {
+                        window_height: Some(h),
+                        ..o.clone()
+                    };
+                    &capped
+                }
+                None => o,
+            }
+        }
+        _ => o,
+    };
     let use_dense = o.dense;
     if use_dense {
         if mat.n > 6000 {
@@ -744,7 +806,32 @@ pub fn solve_modes(
             0.5 * dmax
         };
         let short = |sol: &ModeSolution| bound > reached(sol) * (1.0 + 1e-6) + 1e-12;
-        if short(&sol) && sol.max_dim < 2 * mat.n && whole_space_allowed(mat, o, WHOLE_SPACE_WINDOW)
+        let spectrum = o.spectrum.as_ref().filter(|_| sol.max_dim < 2 * mat.n);
+        if let (Some(spec), false) = (
+            spectrum,
+            short(&sol) && whole_space_allowed(mat, o, WHOLE_SPACE_WINDOW),
+        ) {
+            let covered = window_reach(a, b, o.cluster_tol, reached(&sol));
+            let disks = strip::plan(&spec.0, a, b, o, covered);
+            let predicted = spec
+                .0
+                .iter()
+                .filter(|w| in_window(**w, a, b, o.cluster_tol))
+                .count();
+            if !disks.is_empty() {
+                sol = strip_search(mat, o, sol, covered, &disks, &mut log)?;
+            }
+            if sol.modes.len() != predicted {
+                let m = format!(
+                    "the unit cell at the block's allowed wave vectors puts {predicted} roots in                      the window; {} were found",
+                    sol.modes.len()
+                );
+                log(&m);
+                sol.messages.push(m);
+            }
+        } else if short(&sol)
+            && sol.max_dim < 2 * mat.n
+            && whole_space_allowed(mat, o, WHOLE_SPACE_WINDOW)
         {
             let m = format!(
                 "the window's search reached Im w = {:.3e}, and the damping allows roots in the \
@@ -809,6 +896,132 @@ pub fn solve_modes(
     Ok(sol)
 }
 
+/// The strip search (see [`strip`]): each disk's nev-mode solve of the QEP about its
+/// complex target, merged into the window's own solution `main` (which found every root
+/// within `covered` of the window's centre) without duplicates.
+fn strip_search(
+    mat: &Matrices,
+    o: &ModeOptions,
+    main: ModeSolution,
+    covered: f64,
+    disks: &[strip::Disk],
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    let (a, b) = o.window.expect("a window");
+    let c = C64::new(0.5 * (a + b), 0.0);
+    let mut sol = main;
+    let mut regions = vec![strip::Region {
+        centre: c,
+        radius: covered,
+        found: sol.modes.iter().map(|m| m.omega).collect(),
+    }];
+    let mut next_cluster = sol.modes.iter().map(|m| m.cluster + 1).max().unwrap_or(0);
+    let start = sol.modes.len();
+    let m = format!(
+        "strip search: {} roots of the window lie beyond its searched disk (radius {covered:.4e} \
+         about what = {}), up to Im w = {:.4e}; {} more shifts up the strip reach them",
+        disks.iter().map(|d| d.in_window).sum::<usize>(),
+        c.re,
+        disks.iter().map(|d| d.target.im).fold(0.0, f64::max),
+        disks.len()
+    );
+    log(&m);
+    sol.messages.push(m);
+    for (i, d) in disks.iter().enumerate() {
+        log(&format!(
+            "strip search {}/{}: the {} roots nearest what = {:.6}{:+.6}j",
+            i + 1,
+            disks.len(),
+            d.nev,
+            d.target.re,
+            d.target.im
+        ));
+        let dopts = ModeOptions {
+            target: d.target.re,
+            target_im: d.target.im,
+            nev: d.nev,
+            window: None,
+            window_height: None,
+            general: true,
+            spectrum: None,
+            expected_cluster: o.block.is_none().then_some(d.cluster),
+            ..o.clone()
+        };
+        let s = solve_qep(mat, &dopts, log).map_err(|e| match e {
+            Error::Numerical(m) => Error::Numerical(format!(
+                "strip search at what = {:.6}{:+.6}j: {m}",
+                d.target.re, d.target.im
+            )),
+            e => e,
+        })?;
+        let radius = s
+            .modes
+            .iter()
+            .map(|m| (m.omega - d.target).norm())
+            .fold(0.0, f64::max);
+        let found: Vec<FiniteMode> = s
+            .modes
+            .into_iter()
+            .filter(|m| in_window(m.omega, a, b, o.cluster_tol))
+            .collect();
+        if found.len() != d.in_window {
+            let m = format!(
+                "strip search at what = {:.6}{:+.6}j: {} roots in the window, where the unit \
+                 cell predicts {}",
+                d.target.re,
+                d.target.im,
+                found.len(),
+                d.in_window
+            );
+            log(&m);
+            sol.messages.push(m);
+        }
+        let region = strip::Region {
+            centre: d.target,
+            radius,
+            found: found.iter().map(|m| m.omega).collect(),
+        };
+        let mut ids: Vec<(usize, usize)> = Vec::new();
+        for mut m in found {
+            if regions.iter().any(|r| r.holds(m.omega, o.cluster_tol)) {
+                continue;
+            }
+            let id = match ids.iter().find(|e| e.0 == m.cluster) {
+                Some(e) => e.1,
+                None => {
+                    ids.push((m.cluster, next_cluster));
+                    next_cluster += 1;
+                    next_cluster - 1
+                }
+            };
+            m.cluster = id;
+            sol.modes.push(m);
+        }
+        regions.push(region);
+        let t = &mut sol.timings;
+        t.factorization += s.timings.factorization;
+        t.iteration += s.timings.iteration;
+        t.operator += s.timings.operator;
+        t.orthogonalization += s.timings.orthogonalization;
+        t.postprocess += s.timings.postprocess;
+        sol.applications += s.applications;
+        sol.block_applications += s.block_applications;
+        sol.restarts += s.restarts;
+        sol.block = sol.block.max(s.block);
+        sol.max_dim = sol.max_dim.max(s.max_dim);
+        sol.messages.extend(s.messages);
+    }
+    let m = format!(
+        "strip search: {} more roots in the window",
+        sol.modes.len() - start
+    );
+    log(&m);
+    sol.messages.push(m);
+    sol.modes
+        .sort_by(|x, y| (x.omega - c).norm().total_cmp(&(y.omega - c).norm()));
+    Ok(sol)
+}
+
 /// Blocks of at most this many roots solve a window in the whole space when its search may
 /// have stopped short of heavily damped roots (a few seconds at most).
 const WHOLE_SPACE_WINDOW: usize = 1200;
@@ -834,6 +1047,7 @@ fn solve_whole_space(
     log(&why);
     let whole = ModeOptions {
         max_dim: Some(2 * mat.n),
+        window_height: None,
         ..o.clone()
     };
     let mut sol = solve_sparse(mat, &whole, log)?;
@@ -908,7 +1122,7 @@ fn solve_dense(mat: &Matrices, o: &ModeOptions) -> Result<ModeSolution> {
     Ok(ModeSolution {
         modes,
         path: ModePath::Dense,
-        shift: C64::new(o.target, 0.0),
+        shift: o.target_c(),
         timings: Timings {
             factorization: 0.0,
             iteration: it,
@@ -1039,7 +1253,7 @@ fn report_progress(
 /// where they and the roots nearer the target than 0 fill the wanted set, only those nearer
 /// ones (and the guard) are needed.
 fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
-    let w0 = C64::new(o.target, 0.0);
+    let w0 = o.target_c();
     match o.window {
         Some((a, b)) => {
             let c = C64::new(0.5 * (a + b), 0.0);
@@ -1047,7 +1261,8 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
                 .iter()
                 .filter(|w| in_window(**w, a, b, o.cluster_tol))
                 .map(|w| w.im.abs())
-                .fold(0.0, f64::max);
+                .fold(0.0, f64::max)
+                .min(o.window_height.unwrap_or(f64::INFINITY));
             let reach = window_reach(a, b, o.cluster_tol, im_max) * (1.0 + 1e-9);
             let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
             match last {
@@ -1065,8 +1280,8 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
             let mut nev = o.nev;
             // the wanted radius where the zeros complete the wanted set
             let mut zero_radius = None;
-            if zeros > 0 && o.target != 0.0 {
-                let d0 = o.target.abs();
+            if zeros > 0 && w0 != C64::new(0.0, 0.0) {
+                let d0 = w0.norm();
                 let near = ws.iter().take_while(|w| dist(w) < d0).count();
                 // the nev nearest overall: the Ritz roots nearer than 0, then the zeros, then
                 // the Ritz roots beyond
@@ -1109,9 +1324,9 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
     let mut messages = Vec::new();
     let (nm, nd, nk) = mat.norms();
     let t = Instant::now();
-    let scale = o.target.abs().max(0.1);
-    let mut w_shift = C64::new(o.target, 0.0);
-    if o.target == 0.0 {
+    let scale = o.target_c().norm().max(0.1);
+    let mut w_shift = o.target_c();
+    if w_shift == C64::new(0.0, 0.0) {
         // K is singular for every block with rigid-body or mechanism modes
         w_shift = C64::new(0.0, -1e-2 * scale);
         let m = format!(
@@ -1158,7 +1373,7 @@ fn solve_qep(mat: &Matrices, o: &ModeOptions, log: &mut dyn FnMut(&str)) -> Resu
         if attempt > 4 {
             return Err(Error::Numerical(format!(
                 "Q(s) stays singular near the target {}",
-                o.target
+                o.target_c()
             )));
         }
         let new = w_shift - C64::new(0.0, 1e-3 * scale * 10f64.powi(attempt - 1));
@@ -1766,7 +1981,7 @@ fn iterate_qep(
     // At other targets they are deflated too (a small block's wanted set can reach w = 0,
     // where the defective roots would come back scattered by sqrt(eps)), and join the Ritz
     // values in the final selection.
-    let at_zero = o.target == 0.0 && o.window.is_none();
+    let at_zero = o.target_c() == C64::new(0.0, 0.0) && o.window.is_none();
     let deflated_opts;
     let o = if (null.is_empty() && singles == 0) || !at_zero {
         o
@@ -2390,7 +2605,7 @@ fn solve_proportional(
     // the rigid-body modes (K U = 0, so D U = c K U = 0 too) are double roots w = 0, and
     // w = sqrt(mu) would turn the Ritz values' rounding into sqrt(eps) (FCC 2^3 free: six
     // rigid modes at +-1e-8, some imaginary): deflated from the iteration, reported exactly
-    let at_zero = o.target == 0.0 && o.window.is_none();
+    let at_zero = o.target_c() == C64::new(0.0, 0.0) && o.window.is_none();
     // DOFs that K (and so D = c K) does not touch (rotations at kt = 0) are exact double
     // roots w = 0 with a unit vector each, decoupled from K - sigma M: a null space of three
     // per sphere, more than a Krylov block spans (FCC 1x3x2 at zeta 0, rK 0, target 0: 72 of
@@ -2552,7 +2767,8 @@ fn solve_proportional(
                     .iter()
                     .filter(|w| in_window(**w, a, bw, o.cluster_tol))
                     .map(|w| w.im.abs())
-                    .fold(0.0, f64::max);
+                    .fold(0.0, f64::max)
+                    .min(o.window_height.unwrap_or(f64::INFINITY));
                 window_reach(a, bw, o.cluster_tol, im_max)
             }
             None => {

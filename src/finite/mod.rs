@@ -18,6 +18,7 @@ pub use block::{Block, Boundary, Contact};
 pub mod eigs;
 pub mod frontal;
 mod pool;
+pub mod strip;
 
 pub use eigs::{
     solve_modes, Factorization, FiniteMode, ModeOptions, ModePath, ModeSolution, Timings,

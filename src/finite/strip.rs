@@ -1,0 +1,304 @@
+//! Windows high up the strip: every root with Re w in [a, b], however heavily damped.
+//!
+//! A window's own search is a disk about its centre c on the real axis, widened as far up
+//! as the in-window roots it meets. A root with Re w in the window but a large Im w sits
+//! behind every root nearer c, and the disk either never reaches it or must hold thousands
+//! of roots to: FCC 6x6x5 periodic at zeta 0.719, rK 1, rD 0, Q 0.298, window 0.777:0.808
+//! has its 8 roots at Im w = 2.11 behind 1,027 nearer ones, and returned none of them.
+//!
+//! On a periodic block the unit cell gives the whole spectrum beforehand (the Bloch roots
+//! at the block's allowed wave vectors), so the search knows where the window's roots are:
+//! * the window's own search is capped at the height where its disk would hold more than
+//!   [`MAIN_CAP`] roots ([`main_height`]);
+//! * every predicted in-window root beyond it is reached by a disk of its own ([`plan`]):
+//!   an nev-mode solve of the QEP about a complex target just below the root, whose nev is
+//!   the number of roots the spectrum puts within the disk (at most [`DISK_CAP`] where the
+//!   gaps allow), so that each disk is proved complete by its own guard;
+//! * the disks' in-window roots are merged without duplicates ([`Region::holds`]).
+//!
+//! The prediction decides where to look; what is returned is the finite block's own roots
+//! and vectors, each disk complete about its target, and a count that falls short of the
+//! prediction is reported.
+
+use super::eigs::{in_window, largest_cluster, window_reach, ModeOptions, ZERO_ROOT_TOL};
+use num_complex::Complex64 as C64;
+
+/// The most roots a window's own disk may hold before its height is capped: the usual
+/// windows near the real axis hold far fewer (FCC 8^3 at zeta 0.05, window 0.95:1.0: 17).
+pub const MAIN_CAP: usize = 400;
+
+/// The most roots a disk of the strip search takes to reach several of the window's roots
+/// with one factorisation. More cost more than the factorisations they save: FCC 6x6x5 at
+/// zeta 0.719 (the example above) took 63 s for one disk of 90 roots, whose packs of close
+/// clusters stalled the iteration, against 0.x s for the 8-fold cluster alone.
+pub const DISK_CAP: usize = 24;
+
+/// Relative gap between consecutive distances at which a disk's rim may lie: far above the
+/// spread of a computed cluster, so the rim cuts none.
+const RIM_GAP: f64 = 1e-6;
+
+/// Relative band about a region's rim inside which a root counts as that region's only if
+/// the region returned it (see [`Region::holds`]).
+const RIM_BAND: f64 = 1e-7;
+
+/// One shift of the strip search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disk {
+    /// Complex target what (just below its lowest predicted root).
+    pub target: C64,
+    /// Roots the spectrum puts within the disk: the nev of its solve.
+    pub nev: usize,
+    /// Of them, those with Re w in the window.
+    pub in_window: usize,
+    /// The largest cluster among them (zeros left out): sizes the solve's block.
+    pub cluster: usize,
+}
+
+/// Where the window's own search should stop climbing (`ModeOptions::window_height`), from
+/// the block's spectrum: None if its disk holds at most [`MAIN_CAP`] roots when it reaches
+/// every in-window root, else the highest in-window Im w at which it still holds that few
+/// (0 where none does: the disk then only spans the window's width).
+pub fn main_height(spec: &[C64], a: f64, b: f64, rel: f64) -> Option<f64> {
+    let c = C64::new(0.5 * (a + b), 0.0);
+    let mut heights: Vec<f64> = spec
+        .iter()
+        .filter(|w| in_window(**w, a, b, rel))
+        .map(|w| w.im.abs())
+        .collect();
+    heights.sort_by(f64::total_cmp);
+    let holds = |h: f64| {
+        let r = window_reach(a, b, rel, h) * (1.0 + 1e-9);
+        spec.iter().filter(|w| (**w - c).norm() <= r).count()
+    };
+    let top = *heights.last()?;
+    if holds(top) <= MAIN_CAP {
+        return None;
+    }
+    let mut h = 0.0;
+    for &y in &heights {
+        if holds(y) > MAIN_CAP {
+            break;
+        }
+        h = y;
+    }
+    Some(h)
+}
+
+/// Disks that reach every in-window root of `spec` outside the radius `covered` about the
+/// window's centre, lowest first. Each is centred just below its lowest root and takes as
+/// many of the nearest roots as [`DISK_CAP`] allows with its rim in a gap of the spectrum.
+pub fn plan(spec: &[C64], a: f64, b: f64, o: &ModeOptions, covered: f64) -> Vec<Disk> {
+    let rel = o.cluster_tol;
+    let c = C64::new(0.5 * (a + b), 0.0);
+    let mut todo: Vec<C64> = spec
+        .iter()
+        .copied()
+        .filter(|w| in_window(*w, a, b, rel) && (*w - c).norm() > covered * (1.0 + RIM_BAND))
+        .collect();
+    todo.sort_by(|x, y| x.im.total_cmp(&y.im).then(x.re.total_cmp(&y.re)));
+    let mut disks = Vec::new();
+    while let Some(&p) = todo.first() {
+        // below the root by a little: near enough that its cluster converges first, far
+        // enough that Q(s) is not singular
+        let delta = 1e-4 * p.norm().max(1e-3);
+        let target = p - C64::new(0.0, delta);
+        // distances from the target, each marked if it is a root still to be reached
+        let mut d: Vec<(f64, bool)> = spec
+            .iter()
+            .map(|w| {
+                let todo_root = in_window(*w, a, b, rel) && (*w - c).norm() > covered;
+                ((*w - target).norm(), todo_root)
+            })
+            .collect();
+        d.sort_by(|x, y| x.0.total_cmp(&y.0));
+        // p's own cluster lies within about delta
+        let own = d.iter().take_while(|x| x.0 <= 2.0 * delta).count().max(1);
+        let gap = |k: usize| k + 1 >= d.len() || d[k + 1].0 > d[k].0 * (1.0 + RIM_GAP) + 1e-300;
+        // the rim in a gap after p's cluster; widened to take more roots still to be reached
+        // (one factorisation for several of them) as long as the disk holds at most
+        // DISK_CAP roots and ends on one of them (roots beyond those are of no use to it)
+        let first = (own - 1..d.len()).find(|&k| gap(k)).unwrap_or(d.len() - 1);
+        let k = (first..DISK_CAP.min(d.len()))
+            .rev()
+            .find(|&k| gap(k) && d[k].1)
+            .unwrap_or(first);
+        let d: Vec<f64> = d.into_iter().map(|x| x.0).collect();
+        let radius = if k + 1 < d.len() {
+            0.5 * (d[k] + d[k + 1])
+        } else {
+            d[k] * (1.0 + RIM_GAP)
+        };
+        let inside: Vec<C64> = spec
+            .iter()
+            .copied()
+            .filter(|w| (*w - target).norm() <= radius)
+            .collect();
+        let nonzero: Vec<C64> = inside
+            .iter()
+            .copied()
+            .filter(|w| w.norm() > ZERO_ROOT_TOL)
+            .collect();
+        disks.push(Disk {
+            target,
+            nev: k + 1,
+            in_window: inside.iter().filter(|w| in_window(**w, a, b, rel)).count(),
+            cluster: largest_cluster(&nonzero, o),
+        });
+        todo.retain(|w| (*w - target).norm() > radius);
+    }
+    disks
+}
+
+/// A part of the strip already searched: every root within `radius` of `centre` was
+/// found, and `found` are the in-window roots it returned.
+#[derive(Debug, Clone)]
+pub struct Region {
+    pub centre: C64,
+    pub radius: f64,
+    pub found: Vec<C64>,
+}
+
+impl Region {
+    /// Whether root w was already returned by this region: well inside it, or on its rim
+    /// and matched by a returned root (a root on the rim may have been found by either
+    /// search, never by both).
+    pub fn holds(&self, w: C64, cluster_tol: f64) -> bool {
+        let d = (w - self.centre).norm();
+        d < self.radius * (1.0 - RIM_BAND)
+            || (d <= self.radius * (1.0 + RIM_BAND)
+                && self
+                    .found
+                    .iter()
+                    .any(|y| (w - y).norm() <= 10.0 * cluster_tol * w.norm().max(y.norm())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> ModeOptions {
+        ModeOptions::default()
+    }
+
+    #[test]
+    fn a_window_root_high_up_the_strip_gets_a_disk_of_its_own() {
+        // a window 0.9:1.1 with a triple at 1.0 + 0.01j (near the axis), a pair at
+        // 1.05 + 2j (high up), and 200 roots about the centre in between
+        let mut spec = vec![C64::new(1.0, 0.01); 3];
+        spec.extend([C64::new(1.05, 2.0); 2]);
+        for i in 0..200 {
+            let t = i as f64 / 200.0 * std::f64::consts::TAU;
+            spec.push(C64::new(1.0, 1.0) + C64::from_polar(0.5 + 1e-3 * i as f64, t));
+        }
+        // the main disk would need all 205 to reach the pair: under the cap, so no cap
+        assert_eq!(main_height(&spec, 0.9, 1.1, 1e-8), None);
+        // with 500 more about (1, 1) it is capped below the pair, where it holds at most the
+        // cap
+        for i in 0..500 {
+            let t = i as f64 / 500.0 * std::f64::consts::TAU;
+            spec.push(C64::new(1.0, 1.0) + C64::from_polar(0.3 + 1e-4 * i as f64, t));
+        }
+        let c = C64::new(1.0, 0.0);
+        let h = main_height(&spec, 0.9, 1.1, 1e-8).expect("capped");
+        let covered = window_reach(0.9, 1.1, 1e-8, h);
+        assert!((0.01..2.0).contains(&h), "{h}");
+        assert!(spec.iter().filter(|w| (**w - c).norm() <= covered).count() <= MAIN_CAP);
+        // the in-window roots beyond the capped disk get disks
+        let disks = plan(&spec, 0.9, 1.1, &opts(), covered);
+        assert!(!disks.is_empty());
+        let inside = |w: C64| {
+            disks.iter().any(|d| {
+                // a disk's nev nearest roots of spec
+                let mut ds: Vec<f64> = spec.iter().map(|x| (*x - d.target).norm()).collect();
+                ds.sort_by(f64::total_cmp);
+                (w - d.target).norm() <= ds[d.nev - 1]
+            })
+        };
+        for w in spec.iter().filter(|w| in_window(**w, 0.9, 1.1, 1e-8)) {
+            if (*w - c).norm() > covered {
+                assert!(inside(*w), "{w} is in no disk");
+            }
+        }
+        // the pair's disk holds both members: its rim cuts no cluster
+        let pair = disks
+            .iter()
+            .find(|d| (d.target - C64::new(1.05, 2.0)).norm() < 1e-3)
+            .expect("a disk at the pair");
+        assert!(pair.nev >= 2 && pair.cluster >= 2);
+        assert!(disks.iter().all(|d| d.nev <= DISK_CAP));
+    }
+
+    /// FCC 3^3 periodic (1,296 roots, above the whole-space limit for windows) at zeta
+    /// 0.719, rK 1, rD 0, Q 0.298: the window 1.74:1.77 holds a 12-fold cluster at
+    /// w = 1.7538 + 3.5950j behind 534 nearer roots. The window's own search returns none of
+    /// it; with the spectrum the strip search returns all 12, matching the unit cell.
+    #[test]
+    fn a_window_high_up_the_strip_is_complete_on_a_periodic_block() {
+        use crate::finite::cluster_hint::block_spectrum;
+        use crate::finite::{solve_modes, Block, Boundary, Matrices};
+        use crate::model::{ContactLaw, Lattice, Model};
+        let l = Lattice::fcc();
+        let m = Model::new(
+            l.clone(),
+            ContactLaw::nondimensional(0.719, 1.0, 0.0).unwrap(),
+            0.298,
+        )
+        .unwrap();
+        let block = Block::uniform(&l, [3, 3, 3], Boundary::Periodic).unwrap();
+        let mat = Matrices::assemble(&block, &m);
+        let (a, b) = (1.74, 1.77);
+        let spec = block_spectrum(&m, &block).unwrap();
+        let want: Vec<C64> = spec
+            .iter()
+            .copied()
+            .filter(|w| in_window(*w, a, b, 1e-8))
+            .collect();
+        assert_eq!(want.len(), 12);
+        assert!(want.iter().all(|w| w.im > 3.5));
+        let o = ModeOptions {
+            target: 0.5 * (a + b),
+            window: Some((a, b)),
+            max_cluster: 48,
+            ..Default::default()
+        };
+        // without the spectrum: the window's own disk stops at the first roots it meets
+        let plain = solve_modes(&mat, &o, |_| {}).unwrap();
+        assert!(plain.modes.is_empty());
+        assert!(plain.messages.iter().any(|m| m.contains("would be missed")));
+        let with = ModeOptions {
+            spectrum: Some(crate::finite::eigs::Spectrum(std::sync::Arc::new(spec))),
+            ..o
+        };
+        let sol = solve_modes(&mat, &with, |_| {}).unwrap();
+        assert_eq!(sol.modes.len(), 12);
+        for md in &sol.modes {
+            let near = want
+                .iter()
+                .map(|w| (md.omega - w).norm() / w.norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near <= 1e-12,
+                "{} is {near:.1e} from the unit cell",
+                md.omega
+            );
+            assert!(md.backward_error <= 1e-13, "{}", md.backward_error);
+            assert_eq!(md.cluster, sol.modes[0].cluster);
+        }
+        assert!(sol.messages.iter().any(|m| m.contains("strip search")));
+        assert!(!sol.messages.iter().any(|m| m.contains("would be missed")));
+    }
+
+    #[test]
+    fn a_root_on_a_regions_rim_is_held_only_if_the_region_found_it() {
+        let r = Region {
+            centre: C64::new(0.0, 0.0),
+            radius: 1.0,
+            found: vec![C64::new(1.0, 0.0)],
+        };
+        assert!(r.holds(C64::new(0.5, 0.0), 1e-8));
+        assert!(r.holds(C64::new(1.0 + 1e-9, 0.0), 1e-8));
+        assert!(!r.holds(C64::new(0.0, 1.0 + 1e-9), 1e-8));
+        assert!(!r.holds(C64::new(1.1, 0.0), 1e-8));
+    }
+}
