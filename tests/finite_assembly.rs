@@ -363,3 +363,32 @@ fn root_bound_holds_for_every_dense_root() {
         }
     }
 }
+
+/// The Lanczos estimate of the top of M^-1/2 A M^-1/2 (A = D, K) lies above the dense
+/// eigenvalue and within 2 % of it, and never above Gershgorin (every lattice, periodic and
+/// free, two laws).
+#[test]
+fn top_eigenvalue_is_tight_from_above() {
+    for l in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+        for (zeta, rk, rd) in [(0.05, 1.0, 0.5), (3.0, 0.3, 2.0)] {
+            for b in [Boundary::Periodic, Boundary::Free] {
+                let law = ContactLaw::nondimensional(zeta, rk, rd).unwrap();
+                let model = Model::new(l.clone(), law, 0.4).unwrap();
+                let block = Block::uniform(&model.lattice, [3, 2, 3], b).unwrap();
+                let mat = Matrices::assemble(&block, &model);
+                let (k, d) = mat.dense();
+                for (name, a, val) in [("K", &k, &mat.k), ("D", &d, &mat.d)] {
+                    let n = mat.n;
+                    let s = |i: usize| 1.0 / mat.mass[i].sqrt();
+                    let m = Mat::<f64>::from_fn(n, n, |i, j| s(i) * a[i][j] * s(j));
+                    let e = m.self_adjoint_eigen(Side::Lower).unwrap();
+                    let exact = (0..n).map(|i| e.S()[i]).fold(f64::MIN, f64::max);
+                    let est = mat.top_eigenvalue(val);
+                    let what = format!("{:?} {b:?} zeta {zeta} {name}", l.kind());
+                    assert!(est >= exact, "{what}: {est} below {exact}");
+                    assert!(est <= 1.02 * exact, "{what}: {est} against {exact}");
+                }
+            }
+        }
+    }
+}

@@ -41,6 +41,58 @@ const RIM_GAP: f64 = 1e-6;
 /// the region returned it (see [`Region::holds`]).
 const RIM_BAND: f64 = 1e-7;
 
+/// Roots each disk of the strip search takes where no spectrum is known.
+pub const ADAPTIVE_NEV: usize = 24;
+
+/// The most a disk takes where the roots are so dense that its disks barely span the window.
+pub const ADAPTIVE_NEV_MAX: usize = 192;
+
+/// The most disks a strip search without a spectrum tries before it says where it stopped.
+pub const MAX_DISKS: usize = 64;
+
+/// The heights of the strip covered so far: a disk of radius r about the window's centre
+/// line at height y, holding every root within r, covers the strip's full width over
+/// [y - h, y + h] with h^2 = r^2 - half^2.
+#[derive(Debug, Clone)]
+pub struct Cover {
+    spans: Vec<(f64, f64)>,
+    half: f64,
+}
+
+impl Cover {
+    /// The window's own disk (radius `covered` about its centre on the real axis), for a
+    /// strip of half-width `half`.
+    pub fn new(covered: f64, half: f64) -> Self {
+        let mut c = Self {
+            spans: Vec::new(),
+            half,
+        };
+        c.add(0.0, covered);
+        c
+    }
+
+    pub fn add(&mut self, y: f64, r: f64) {
+        if r > self.half {
+            let h = ((r - self.half) * (r + self.half)).sqrt();
+            self.spans.push((y - h, y + h));
+        }
+    }
+
+    /// The height up to which the strip is covered without a gap from the real axis.
+    pub fn top(&self) -> f64 {
+        let mut spans = self.spans.clone();
+        spans.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let mut top = 0.0f64;
+        for (lo, hi) in spans {
+            if lo > top {
+                break;
+            }
+            top = top.max(hi);
+        }
+        top
+    }
+}
+
 /// One shift of the strip search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Disk {
@@ -231,8 +283,9 @@ mod tests {
 
     /// FCC 3^3 periodic (1,296 roots, above the whole-space limit for windows) at zeta
     /// 0.719, rK 1, rD 0, Q 0.298: the window 1.74:1.77 holds a 12-fold cluster at
-    /// w = 1.7538 + 3.5950j behind 534 nearer roots. The window's own search returns none of
-    /// it; with the spectrum the strip search returns all 12, matching the unit cell.
+    /// w = 1.7538 + 3.5950j behind 534 nearer roots, which the window's own search never
+    /// reaches (it used to return none of them). Both strip searches return all 12, matching
+    /// the unit cell: the one placed by the spectrum, and the adaptive one without it.
     #[test]
     fn a_window_high_up_the_strip_is_complete_on_a_periodic_block() {
         use crate::finite::cluster_hint::block_spectrum;
@@ -262,31 +315,45 @@ mod tests {
             max_cluster: 48,
             ..Default::default()
         };
-        // without the spectrum: the window's own disk stops at the first roots it meets
-        let plain = solve_modes(&mat, &o, |_| {}).unwrap();
-        assert!(plain.modes.is_empty());
-        assert!(plain.messages.iter().any(|m| m.contains("would be missed")));
-        let with = ModeOptions {
+        let planned = ModeOptions {
             spectrum: Some(crate::finite::eigs::Spectrum(std::sync::Arc::new(spec))),
-            ..o
+            ..o.clone()
         };
-        let sol = solve_modes(&mat, &with, |_| {}).unwrap();
-        assert_eq!(sol.modes.len(), 12);
-        for md in &sol.modes {
-            let near = want
-                .iter()
-                .map(|w| (md.omega - w).norm() / w.norm())
-                .fold(f64::INFINITY, f64::min);
+        for (how, opts) in [("adaptive", &o), ("planned", &planned)] {
+            let sol = solve_modes(&mat, opts, |_| {}).unwrap();
+            assert_eq!(sol.modes.len(), 12, "{how}");
+            for md in &sol.modes {
+                let near = want
+                    .iter()
+                    .map(|w| (md.omega - w).norm() / w.norm())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(near <= 1e-12, "{how}: {} is {near:.1e} off", md.omega);
+                assert!(md.backward_error <= 1e-13, "{how}: {}", md.backward_error);
+                assert_eq!(md.cluster, sol.modes[0].cluster, "{how}");
+            }
             assert!(
-                near <= 1e-12,
-                "{} is {near:.1e} from the unit cell",
-                md.omega
+                sol.messages.iter().any(|m| m.contains("strip search")),
+                "{how}"
             );
-            assert!(md.backward_error <= 1e-13, "{}", md.backward_error);
-            assert_eq!(md.cluster, sol.modes[0].cluster);
+            assert!(
+                !sol.messages.iter().any(|m| m.contains("may be missing")),
+                "{how}"
+            );
         }
-        assert!(sol.messages.iter().any(|m| m.contains("strip search")));
-        assert!(!sol.messages.iter().any(|m| m.contains("would be missed")));
+    }
+
+    #[test]
+    fn the_cover_is_the_gapless_union_from_the_axis() {
+        let mut c = Cover::new(0.5, 0.3);
+        assert!((c.top() - 0.4).abs() < 1e-15);
+        // a disk above a gap adds nothing yet; the one that closes the gap adds both
+        c.add(2.0, 0.5);
+        assert!((c.top() - 0.4).abs() < 1e-15);
+        c.add(1.0, 0.8);
+        assert!((c.top() - 2.4).abs() < 1e-12);
+        // a disk narrower than the strip covers nothing
+        c.add(2.4, 0.29);
+        assert!((c.top() - 2.4).abs() < 1e-12);
     }
 
     #[test]
