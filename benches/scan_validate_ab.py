@@ -6,9 +6,10 @@ with --general. Prints each case's exit status and time for both builds, marks c
 statuses differ, and counts failures (exit status 2: a mode off its Bloch root, or a Bloch
 root missing).
 
-    python3 benches/scan_validate_ab.py BASE_BINARY NEW_BINARY [SEED] [CASES] [CELLS]
+    python3 benches/scan_validate_ab.py BASE_BINARY NEW_BINARY [SEED] [CASES] [CELLS] [windows]
 
-CELLS (default 1:4) is the range of cells per axis, e.g. 4:6 for larger blocks.
+CELLS (default 1:4) is the range of cells per axis, e.g. 4:6 for larger blocks; `windows`
+makes every case a window (the strip search's scan).
 
 e.g. a worktree build of the previous commit against target/release/grainwave.
 """
@@ -18,6 +19,7 @@ if len(sys.argv) < 3:
 random.seed(int(sys.argv[3]) if len(sys.argv) > 3 else 14)
 n = int(sys.argv[4]) if len(sys.argv) > 4 else 40
 lo, hi = (int(v) for v in (sys.argv[5] if len(sys.argv) > 5 else "1:4").split(":"))
+windows_only = len(sys.argv) > 6 and sys.argv[6] == "windows"
 bins = {"base": sys.argv[1], "new": sys.argv[2]}
 res = {"base": [], "new": []}
 total = {"base": 0.0, "new": 0.0}
@@ -29,7 +31,7 @@ for c in range(n):
     rd = random.choice([0.0, round(random.uniform(0, 3), 3), 0.5])
     q = round(random.uniform(0.1, 2), 3)
     args = ["validate", "--lattice", lat, "--cells", cells, "--zeta", str(zeta), "--rk", str(rk), "--rd", str(rd), "--q", str(q)]
-    if random.random() < 0.25:
+    if windows_only or random.random() < 0.25:
         a = round(random.uniform(0, 2), 3); b = round(a + random.uniform(0.02, 0.3), 3)
         args += ["--window", f"{a}:{b}"]
     else:

@@ -25,7 +25,10 @@ use num_complex::Complex64 as C64;
 
 /// The most roots a window's own disk may hold before its height is capped: the usual
 /// windows near the real axis hold far fewer (FCC 8^3 at zeta 0.05, window 0.95:1.0: 17).
-pub const MAIN_CAP: usize = 400;
+/// At 400, FCC 4x5x4 at zeta 1, rK 2.53, rD 0.5, Q 0.449, window 1.055:1.296 (`--general`)
+/// left its disk of 175 wanted roots unconverged after 300 restarts (82 s, an error); at 100
+/// the disk and three shifts up the strip return all 46 roots in 2.7 s.
+pub const MAIN_CAP: usize = 100;
 
 /// The most roots a disk of the strip search takes to reach several of the window's roots
 /// with one factorisation. More cost more than the factorisations they save: FCC 6x6x5 at
@@ -236,21 +239,21 @@ mod tests {
     #[test]
     fn a_window_root_high_up_the_strip_gets_a_disk_of_its_own() {
         // a window 0.9:1.1 with a triple at 1.0 + 0.01j (near the axis), a pair at
-        // 1.05 + 2j (high up), and 200 roots about the centre in between
+        // 1.05 + 2j (high up), and a ring of roots about (1, 1) in between
+        let ring = |spec: &mut Vec<C64>, count: usize, r0: f64| {
+            for i in 0..count {
+                let t = i as f64 / count as f64 * std::f64::consts::TAU;
+                spec.push(C64::new(1.0, 1.0) + C64::from_polar(r0 + 1e-4 * i as f64, t));
+            }
+        };
         let mut spec = vec![C64::new(1.0, 0.01); 3];
         spec.extend([C64::new(1.05, 2.0); 2]);
-        for i in 0..200 {
-            let t = i as f64 / 200.0 * std::f64::consts::TAU;
-            spec.push(C64::new(1.0, 1.0) + C64::from_polar(0.5 + 1e-3 * i as f64, t));
-        }
-        // the main disk would need all 205 to reach the pair: under the cap, so no cap
+        ring(&mut spec, MAIN_CAP / 2, 0.5);
+        // the main disk needs them all to reach the pair: within the cap, so no cap
         assert_eq!(main_height(&spec, 0.9, 1.1, 1e-8), None);
-        // with 500 more about (1, 1) it is capped below the pair, where it holds at most the
-        // cap
-        for i in 0..500 {
-            let t = i as f64 / 500.0 * std::f64::consts::TAU;
-            spec.push(C64::new(1.0, 1.0) + C64::from_polar(0.3 + 1e-4 * i as f64, t));
-        }
+        // with as many again about (1, 1) it is capped below the pair, where it holds at
+        // most the cap
+        ring(&mut spec, MAIN_CAP, 0.3);
         let c = C64::new(1.0, 0.0);
         let h = main_height(&spec, 0.9, 1.1, 1e-8).expect("capped");
         let covered = window_reach(0.9, 1.1, 1e-8, h);
