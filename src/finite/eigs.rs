@@ -1503,7 +1503,14 @@ fn required_count(ws: &[C64], o: &ModeOptions, zeros: usize) -> Wanted {
             let reach = window_reach(a, b, o.cluster_tol, im_max) * (1.0 + 1e-9);
             let last = ws.iter().rposition(|w| (w - c).norm() <= reach);
             match last {
-                None => Wanted::strict(1),
+                // nothing within reach: the nearest value is the guard, which only has to
+                // prove the empty disk (a strict one may sit in a pack of near-ties that never
+                // converges: FCC 4x4x5 at zeta 1, rK 1, rD 2.704, Q 1.858, window
+                // 1.013:1.178, which holds no root, failed after 300 restarts, 80 s)
+                None => Wanted {
+                    count: 1,
+                    guard_tol: ws.first().map_or(0.0, |g| guard_tol(reach, (g - c).norm())),
+                },
                 Some(l) => Wanted {
                     count: l + 2,
                     guard_tol: ws

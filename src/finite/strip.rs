@@ -345,6 +345,42 @@ mod tests {
         }
     }
 
+    /// An empty window's search needs only its guard to prove the empty disk: FCC 4x4x5
+    /// periodic at zeta 1, rK 1, rD 2.704, Q 1.858, window 1.013:1.178 holds no root (the
+    /// unit cell says so), and the nearest root sits in a pack of near-ties that a strict
+    /// convergence never got through (an error after 300 restarts, 80 s).
+    #[test]
+    fn an_empty_window_is_proved_empty_by_its_guard() {
+        use crate::finite::cluster_hint::block_spectrum;
+        use crate::finite::{solve_modes, Block, Boundary, Matrices};
+        use crate::model::{ContactLaw, Lattice, Model};
+        let l = Lattice::fcc();
+        let m = Model::new(
+            l.clone(),
+            ContactLaw::nondimensional(1.0, 1.0, 2.704).unwrap(),
+            1.858,
+        )
+        .unwrap();
+        let block = Block::uniform(&l, [4, 4, 5], Boundary::Periodic).unwrap();
+        let (a, b) = (1.013, 1.178);
+        let spec = block_spectrum(&m, &block).unwrap();
+        assert_eq!(
+            spec.iter().filter(|w| in_window(**w, a, b, 1e-8)).count(),
+            0
+        );
+        let mat = Matrices::assemble(&block, &m);
+        let o = ModeOptions {
+            target: 0.5 * (a + b),
+            window: Some((a, b)),
+            max_cluster: 48,
+            spectrum: Some(crate::finite::eigs::Spectrum(std::sync::Arc::new(spec))),
+            ..Default::default()
+        };
+        let sol = solve_modes(&mat, &o, |_| {}).unwrap();
+        assert!(sol.modes.is_empty());
+        assert!(sol.restarts <= 30, "{} restarts", sol.restarts);
+    }
+
     #[test]
     fn the_cover_is_the_gapless_union_from_the_axis() {
         let mut c = Cover::new(0.5, 0.3);
