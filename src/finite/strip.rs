@@ -231,6 +231,22 @@ impl Region {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::finite::{solve_modes, Matrices};
+
+    /// A periodic FCC block's matrices and its spectrum from the unit cell, for the law
+    /// (zeta, rK, rD) and Q.
+    fn periodic_fcc(cells: [usize; 3], law: (f64, f64, f64), q: f64) -> (Matrices, Vec<C64>) {
+        use crate::finite::{cluster_hint::block_spectrum, Block, Boundary};
+        use crate::model::{ContactLaw, Lattice, Model};
+        let l = Lattice::fcc();
+        let law = ContactLaw::nondimensional(law.0, law.1, law.2).unwrap();
+        let m = Model::new(l.clone(), law, q).unwrap();
+        let block = Block::uniform(&l, cells, Boundary::Periodic).unwrap();
+        (
+            Matrices::assemble(&block, &m),
+            block_spectrum(&m, &block).unwrap(),
+        )
+    }
 
     fn opts() -> ModeOptions {
         ModeOptions::default()
@@ -291,20 +307,8 @@ mod tests {
     /// the unit cell: the one placed by the spectrum, and the adaptive one without it.
     #[test]
     fn a_window_high_up_the_strip_is_complete_on_a_periodic_block() {
-        use crate::finite::cluster_hint::block_spectrum;
-        use crate::finite::{solve_modes, Block, Boundary, Matrices};
-        use crate::model::{ContactLaw, Lattice, Model};
-        let l = Lattice::fcc();
-        let m = Model::new(
-            l.clone(),
-            ContactLaw::nondimensional(0.719, 1.0, 0.0).unwrap(),
-            0.298,
-        )
-        .unwrap();
-        let block = Block::uniform(&l, [3, 3, 3], Boundary::Periodic).unwrap();
-        let mat = Matrices::assemble(&block, &m);
+        let (mat, spec) = periodic_fcc([3, 3, 3], (0.719, 1.0, 0.0), 0.298);
         let (a, b) = (1.74, 1.77);
-        let spec = block_spectrum(&m, &block).unwrap();
         let want: Vec<C64> = spec
             .iter()
             .copied()
@@ -351,24 +355,12 @@ mod tests {
     /// convergence never got through (an error after 300 restarts, 80 s).
     #[test]
     fn an_empty_window_is_proved_empty_by_its_guard() {
-        use crate::finite::cluster_hint::block_spectrum;
-        use crate::finite::{solve_modes, Block, Boundary, Matrices};
-        use crate::model::{ContactLaw, Lattice, Model};
-        let l = Lattice::fcc();
-        let m = Model::new(
-            l.clone(),
-            ContactLaw::nondimensional(1.0, 1.0, 2.704).unwrap(),
-            1.858,
-        )
-        .unwrap();
-        let block = Block::uniform(&l, [4, 4, 5], Boundary::Periodic).unwrap();
+        let (mat, spec) = periodic_fcc([4, 4, 5], (1.0, 1.0, 2.704), 1.858);
         let (a, b) = (1.013, 1.178);
-        let spec = block_spectrum(&m, &block).unwrap();
         assert_eq!(
             spec.iter().filter(|w| in_window(**w, a, b, 1e-8)).count(),
             0
         );
-        let mat = Matrices::assemble(&block, &m);
         let o = ModeOptions {
             target: 0.5 * (a + b),
             window: Some((a, b)),
