@@ -19,8 +19,18 @@
 //! The prediction decides where to look; what is returned is the finite block's own roots
 //! and vectors, each disk complete about its target, and a count that falls short of the
 //! prediction is reported.
+//!
+//! Without a spectrum (free or mixed boundaries), [`search_adaptive`] climbs the strip with
+//! radius-mode disks of about [`ADAPTIVE_NEV`] roots each, sized by the density the last one
+//! met, until their union ([`Cover`]) spans it up to the highest Im w a root in the window
+//! can have ([`height_bound`]).
 
-use super::eigs::{in_window, largest_cluster, window_reach, ModeOptions, ZERO_ROOT_TOL};
+use super::eigs::{
+    in_window, largest_cluster, solve_qep, window_half_width, window_reach, FiniteMode,
+    ModeOptions, ModeSolution, ZERO_ROOT_TOL,
+};
+use super::Matrices;
+use crate::error::{Error, Result};
 use num_complex::Complex64 as C64;
 
 /// The most roots a window's own disk may hold before its height is capped: the usual
@@ -226,6 +236,344 @@ impl Region {
                     .iter()
                     .any(|y| (w - y).norm() <= 10.0 * cluster_tol * w.norm().max(y.norm())))
     }
+}
+
+/// The highest Im w a root with Re w in [a, b] can have, at most `gershgorin` (see
+/// `solve_modes`), tightened where possible:
+/// * an underdamped root's vector has Rayleigh quotients m, d, k with Im w = d / 2m and
+///   (Re w)^2 + (Im w)^2 = k / m;
+/// * D <= c K ([`Matrices::damping_over_stiffness`]) then gives 2 Im w <= c |w|^2, which no
+///   Im w between (1 -+ sqrt(1 - c^2 alpha^2)) / c satisfies for |Re w| <= alpha (the
+///   window's largest |Re w|): light damping keeps every root in the window near the axis
+///   (FCC at zeta 0.05, rD 0.5, c = 0.1, window 0.95:1.0: Im w <= 0.0501);
+/// * Lanczos bounds d / m by the top of M^-1/2 D M^-1/2, and k / m by that of K.
+///
+/// A window that holds Re w = 0 also holds overdamped roots, Im w <= d_max.
+pub(crate) fn height_bound(mat: &Matrices, a: f64, b: f64, gershgorin: f64) -> f64 {
+    let hi = a.abs().max(b.abs());
+    let alpha_min = if a <= 0.0 && b >= 0.0 {
+        0.0
+    } else {
+        a.abs().min(b.abs())
+    };
+    let c = mat.damping_over_stiffness();
+    if c == Some(0.0) {
+        // no damping: every root is real
+        return 0.0;
+    }
+    if alpha_min == 0.0 {
+        return gershgorin.min(mat.top_eigenvalue(&mat.d));
+    }
+    let d_top = mat.top_eigenvalue(&mat.d);
+    let k_top = mat.top_eigenvalue(&mat.k);
+    let mut bound = gershgorin
+        .min(0.5 * d_top)
+        .min(((k_top - alpha_min * alpha_min).max(0.0)).sqrt());
+    if let Some(c) = c.filter(|&c| c * hi < 1.0) {
+        let s = ((1.0 - c * hi) * (1.0 + c * hi)).sqrt();
+        // (1 - s) / c without cancellation
+        let (low, high) = (c * hi * hi / (1.0 + s), (1.0 + s) / c);
+        if high > bound {
+            bound = bound.min(low);
+        }
+    }
+    bound
+}
+
+/// Restarts a disk of the adaptive strip search may take before the search stops there.
+const STRIP_RESTARTS: usize = 60;
+
+/// What a disk of the strip search asks for.
+#[derive(Debug, Clone, Copy)]
+enum DiskWant {
+    /// The n nearest roots (a spectrum says how many the disk holds).
+    Nearest(usize),
+    /// Every root within the radius.
+    Within(f64),
+}
+
+/// A strip search's merged answer (see the module notes): the window's own solution, then each
+/// disk's in-window roots that no earlier region returned.
+struct StripMerge {
+    sol: ModeSolution,
+    regions: Vec<Region>,
+    next_cluster: usize,
+    start: usize,
+    window: (f64, f64),
+}
+
+impl StripMerge {
+    /// `main` found every root within `covered` of the window's centre.
+    fn new(main: ModeSolution, covered: f64, window: (f64, f64)) -> Self {
+        let c = C64::new(0.5 * (window.0 + window.1), 0.0);
+        Self {
+            regions: vec![Region {
+                centre: c,
+                radius: covered,
+                found: main.modes.iter().map(|m| m.omega).collect(),
+            }],
+            next_cluster: main.modes.iter().map(|m| m.cluster + 1).max().unwrap_or(0),
+            start: main.modes.len(),
+            sol: main,
+            window,
+        }
+    }
+
+    fn note(&mut self, m: String, log: &mut dyn FnMut(&str)) {
+        log(&m);
+        self.sol.messages.push(m);
+    }
+
+    /// The roots nearest `target` (whole clusters, the guard proving the disk), by the QEP
+    /// path; merges their in-window ones. Returns the disk's radius (every root within it was
+    /// found), how many in-window roots it returned, and how many roots in all.
+    fn disk(
+        &mut self,
+        mat: &Matrices,
+        o: &ModeOptions,
+        target: C64,
+        want: DiskWant,
+        cluster: Option<usize>,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<(f64, usize, usize)> {
+        let (a, b) = self.window;
+        let (nev, disk_radius) = match want {
+            DiskWant::Nearest(n) => (n.min(2 * mat.n), None),
+            DiskWant::Within(r) => (1, Some(r)),
+        };
+        let dopts = ModeOptions {
+            target: target.re,
+            target_im: target.im,
+            nev,
+            disk_radius,
+            window: None,
+            window_height: None,
+            general: true,
+            spectrum: None,
+            expected_cluster: cluster.filter(|_| o.block.is_none()),
+            ..o.clone()
+        };
+        let s = solve_qep(mat, &dopts, log).map_err(|e| match e {
+            Error::Numerical(m) => Error::Numerical(format!(
+                "strip search at what = {:.6}{:+.6}j: {m}",
+                target.re, target.im
+            )),
+            e => e,
+        })?;
+        let all = s.modes.len();
+        let radius = s
+            .modes
+            .iter()
+            .map(|m| (m.omega - target).norm())
+            .fold(0.0, f64::max)
+            .max(disk_radius.unwrap_or(0.0));
+        let found: Vec<FiniteMode> = s
+            .modes
+            .into_iter()
+            .filter(|m| in_window(m.omega, a, b, o.cluster_tol))
+            .collect();
+        let count = found.len();
+        let region = Region {
+            centre: target,
+            radius,
+            found: found.iter().map(|m| m.omega).collect(),
+        };
+        let mut ids: Vec<(usize, usize)> = Vec::new();
+        for mut m in found {
+            if self.regions.iter().any(|r| r.holds(m.omega, o.cluster_tol)) {
+                continue;
+            }
+            let id = match ids.iter().find(|e| e.0 == m.cluster) {
+                Some(e) => e.1,
+                None => {
+                    ids.push((m.cluster, self.next_cluster));
+                    self.next_cluster += 1;
+                    self.next_cluster - 1
+                }
+            };
+            m.cluster = id;
+            self.sol.modes.push(m);
+        }
+        self.regions.push(region);
+        let sol = &mut self.sol;
+        let t = &mut sol.timings;
+        t.factorization += s.timings.factorization;
+        t.iteration += s.timings.iteration;
+        t.operator += s.timings.operator;
+        t.orthogonalization += s.timings.orthogonalization;
+        t.postprocess += s.timings.postprocess;
+        sol.applications += s.applications;
+        sol.block_applications += s.block_applications;
+        sol.restarts += s.restarts;
+        sol.block = sol.block.max(s.block);
+        sol.max_dim = sol.max_dim.max(s.max_dim);
+        sol.messages.extend(s.messages);
+        Ok((radius, count, all))
+    }
+
+    /// The merged modes, sorted by distance from the window's centre.
+    fn finish(mut self, log: &mut dyn FnMut(&str)) -> ModeSolution {
+        let m = format!(
+            "strip search: {} more roots in the window",
+            self.sol.modes.len() - self.start
+        );
+        self.note(m, log);
+        let c = C64::new(0.5 * (self.window.0 + self.window.1), 0.0);
+        self.sol
+            .modes
+            .sort_by(|x, y| (x.omega - c).norm().total_cmp(&(y.omega - c).norm()));
+        self.sol
+    }
+}
+
+/// The strip search where the block's spectrum is known: one disk per group of predicted
+/// in-window roots beyond the window's own disk (radius `covered`).
+pub(crate) fn search_planned(
+    mat: &Matrices,
+    o: &ModeOptions,
+    main: ModeSolution,
+    covered: f64,
+    disks: &[Disk],
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    let (a, b) = o.window.expect("a window");
+    let mut merge = StripMerge::new(main, covered, (a, b));
+    merge.note(
+        format!(
+            "strip search: {} roots of the window lie beyond its searched disk (radius \
+             {covered:.4e} about what = {}), up to Im w = {:.4e}; {} more shifts up the strip \
+             reach them",
+            disks.iter().map(|d| d.in_window).sum::<usize>(),
+            0.5 * (a + b),
+            disks.iter().map(|d| d.target.im).fold(0.0, f64::max),
+            disks.len()
+        ),
+        log,
+    );
+    for (i, d) in disks.iter().enumerate() {
+        log(&format!(
+            "strip search {}/{}: the {} roots nearest what = {:.6}{:+.6}j",
+            i + 1,
+            disks.len(),
+            d.nev,
+            d.target.re,
+            d.target.im
+        ));
+        let (_, found, _) = merge.disk(
+            mat,
+            o,
+            d.target,
+            DiskWant::Nearest(d.nev),
+            Some(d.cluster),
+            log,
+        )?;
+        if found != d.in_window {
+            merge.note(
+                format!(
+                    "strip search at what = {:.6}{:+.6}j: {found} roots in the window, where the \
+                     unit cell predicts {}",
+                    d.target.re, d.target.im, d.in_window
+                ),
+                log,
+            );
+        }
+    }
+    Ok(merge.finish(log))
+}
+
+/// The strip search without a known spectrum: disks of about [`ADAPTIVE_NEV`] roots
+/// each up the strip from the window's own disk (radius `covered`) until their union spans the strip
+/// up to `bound`, the highest Im w the damping allows a root in the window.
+pub(crate) fn search_adaptive(
+    mat: &Matrices,
+    o: &ModeOptions,
+    main: ModeSolution,
+    covered: f64,
+    bound: f64,
+    log: &mut dyn FnMut(&str),
+) -> Result<ModeSolution> {
+    let (a, b) = o.window.expect("a window");
+    let c = 0.5 * (a + b);
+    // the half-width a disk must exceed to span the window (its edges' slack included)
+    let half = window_half_width(a, b, o.cluster_tol, bound);
+    let mut cover = Cover::new(covered, half);
+    let mut merge = StripMerge::new(main, covered, (a, b));
+    merge.note(
+        format!(
+            "strip search: the window's search reached Im w = {:.4e}, and the damping allows \
+             roots in it up to Im w = {bound:.4e} (from D <= c K and Lanczos on \
+             M^-1/2 D M^-1/2, M^-1/2 K M^-1/2): shifts up the strip cover the rest",
+            cover.top()
+        ),
+        log,
+    );
+    // each disk holds about ADAPTIVE_NEV roots by the density the last one met (an empty
+    // one doubles the next: fourfold, FCC 6x6x5 free at zeta 0.719 went from 0 roots in a
+    // disk to 194 in the next, which did not converge), and spans at most what is left
+    let mut radius = covered.max(2.0 * half);
+    let mut density: Option<f64> = None;
+    // a disk that does not converge ends the search (with a note) rather than the solve
+    let dopts = ModeOptions {
+        max_restarts: o.max_restarts.min(STRIP_RESTARTS),
+        stall_fallback: false,
+        ..o.clone()
+    };
+    let mut disks = 0;
+    while cover.top() < bound {
+        if disks == MAX_DISKS {
+            merge.note(
+                format!(
+                    "strip search: stopped after {disks} shifts at Im w = {:.4e} (of {bound:.4e}); \
+                     roots in the window above it may be missing",
+                    cover.top()
+                ),
+                log,
+            );
+            break;
+        }
+        let top = cover.top();
+        let r_density = match density {
+            Some(rho) if rho > 0.0 => (ADAPTIVE_NEV as f64 / (std::f64::consts::PI * rho))
+                .sqrt()
+                .min(2.0 * radius),
+            Some(_) => 2.0 * radius,
+            None => radius,
+        };
+        // a disk at top + 0.95 h covers up to top + 1.95 h
+        let h_left = (bound - top) / 1.9 + 1e-12 * bound;
+        let h = ((r_density - half) * (r_density + half))
+            .max(0.0)
+            .sqrt()
+            .max(half)
+            .min(h_left);
+        let r = half.hypot(h);
+        let y = top + 0.95 * h;
+        log(&format!(
+            "strip search {}: the roots within {r:.4e} of what = {c:.6}{y:+.6}j (covered up to \
+             Im w = {top:.4e} of {bound:.4e})",
+            disks + 1
+        ));
+        let all = match merge.disk(mat, &dopts, C64::new(c, y), DiskWant::Within(r), None, log) {
+            Ok((_, _, all)) => all,
+            Err(Error::Numerical(e)) => {
+                merge.note(
+                    format!(
+                        "strip search: stopped at Im w = {top:.4e} (of {bound:.4e}): {e}; roots \
+                         in the window above it may be missing"
+                    ),
+                    log,
+                );
+                break;
+            }
+            Err(e) => return Err(e),
+        };
+        disks += 1;
+        cover.add(y, r);
+        density = Some(all as f64 / (std::f64::consts::PI * r * r));
+        radius = r;
+    }
+    merge.note(format!("strip search: {disks} shifts"), log);
+    Ok(merge.finish(log))
 }
 
 #[cfg(test)]
