@@ -20,10 +20,10 @@
 //! and vectors, each disk complete about its target, and a count that falls short of the
 //! prediction is reported.
 //!
-//! Without a spectrum (free or mixed boundaries), [`search_adaptive`] climbs the strip with
+//! Without a spectrum (free or mixed boundaries), `search_adaptive` climbs the strip with
 //! radius-mode disks of about [`ADAPTIVE_NEV`] roots each, sized by the density the last one
 //! met, until their union ([`Cover`]) spans it up to the highest Im w a root in the window
-//! can have ([`height_bound`]).
+//! can have (`height_bound`).
 
 use super::eigs::{
     in_window, largest_cluster, solve_qep, window_half_width, window_reach, FiniteMode,
