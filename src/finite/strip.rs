@@ -57,9 +57,6 @@ const RIM_BAND: f64 = 1e-7;
 /// Roots each disk of the strip search takes where no spectrum is known.
 pub const ADAPTIVE_NEV: usize = 24;
 
-/// The most a disk takes where the roots are so dense that its disks barely span the window.
-pub const ADAPTIVE_NEV_MAX: usize = 192;
-
 /// The most disks a strip search without a spectrum tries before it says where it stopped.
 pub const MAX_DISKS: usize = 64;
 
