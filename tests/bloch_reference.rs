@@ -230,3 +230,119 @@ fn plain_companion_eig_misses_the_targets() {
         "companion eig failed only {failed} of {total} cases"
     );
 }
+
+/// Sweeps start each point from its neighbours' modes (continuation). Each point of a
+/// sweep must hold the roots of the same point solved alone, to the accuracy
+/// (1e-13 in w, 1e-11 in Im w), with backward errors at the general path's 1e-13, and
+/// the continued path must be the one that ran (else this test would compare a path with
+/// itself). The cases cross BCC's [110] branch crossings, start at k = 0 exactly, turn
+/// corners of a path, and take in overdamped modes, zeta = 1e-8 and free rotations (rK = 0).
+#[test]
+fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
+    let lin = |a: f64, b: f64, n: usize| grainwave::bloch::sweep::linspace(a, b, n);
+    let log = |a: f64, b: f64, n: usize| grainwave::bloch::sweep::logspace(a, b, n);
+    let line = |dir: [f64; 3], khats: Vec<f64>| grainwave::bloch::sweep::straight_line(dir, &khats);
+    // a path with three corners: Gamma -> [001] -> [101] -> [111] -> back towards Gamma
+    let corners = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 2.0],
+        [1.2, 0.0, 2.0],
+        [1.2, 1.2, 1.2],
+        [0.1, 0.1, 0.1],
+    ];
+    let mut path = Vec::new();
+    for w in corners.windows(2) {
+        for i in 0..300 {
+            let t = i as f64 / 300.0;
+            path.push(std::array::from_fn(|c| w[0][c] + t * (w[1][c] - w[0][c])));
+        }
+    }
+    let cases: Vec<(&str, Lattice, f64, f64, f64, Vec<[f64; 3]>)> = vec![
+        (
+            "FCC [001]",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            line([0.0, 0.0, 1.0], log(1e-3, 1.0, 3000)),
+        ),
+        (
+            "FCC oblique",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            line([0.3, -0.5, 0.8], log(1e-3, 1.0, 3000)),
+        ),
+        (
+            "BCC [110] crossings",
+            Lattice::bcc(),
+            0.05,
+            1.0,
+            0.5,
+            line([1.0, 1.0, 0.0], lin(1e-3, 2.0, 2000)),
+        ),
+        (
+            "SC [111] from k = 0, zeta 1e-8",
+            Lattice::sc(),
+            1e-8,
+            1.0,
+            0.3,
+            line([1.0, 1.0, 1.0], lin(0.0, 1.0, 1500)),
+        ),
+        (
+            "FCC overdamped",
+            Lattice::fcc(),
+            1.0,
+            0.5,
+            2.0,
+            line([0.0, 0.0, 1.0], log(1e-2, 1.0, 1000)),
+        ),
+        (
+            "SC free rotations (rK 0)",
+            Lattice::sc(),
+            0.3,
+            0.0,
+            0.5,
+            line([0.2, 0.3, 1.0], lin(0.0, 1.0, 1000)),
+        ),
+        (
+            "FCC path with corners",
+            Lattice::fcc(),
+            0.05,
+            1.0,
+            0.5,
+            path,
+        ),
+    ];
+    for (name, lat, zeta, rk, rd, ks) in cases {
+        let model =
+            Model::new(lat, ContactLaw::nondimensional(zeta, rk, rd).unwrap(), 0.4).unwrap();
+        let solver = BlochSolver::new(model).unwrap();
+        let sweep = solver.sweep(&ks, None).unwrap();
+        assert_eq!(sweep.points.len(), ks.len());
+        let mut continued = 0;
+        for (sp, &k) in sweep.points.iter().zip(&ks) {
+            let p = &sp.point;
+            assert_eq!(p.k, k);
+            assert!(p.verified, "{name}: k = {k:?} not verified");
+            if p.path == grainwave::bloch::SolvePath::Continued {
+                continued += 1;
+                assert!(
+                    p.max_backward_error() <= 1e-13,
+                    "{name}: k = {k:?}: backward error {:e}",
+                    p.max_backward_error()
+                );
+            }
+            let alone = solver.solve(k, None).unwrap();
+            let want: Vec<C64> = alone.all_roots().iter().map(|r| r.omega).collect();
+            let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
+            compare(&got, &want, false).unwrap_or_else(|e| panic!("{name}: k = {k:?}: {e}"));
+        }
+        assert!(
+            continued * 10 >= ks.len() * 9,
+            "{name}: only {continued} of {} points continued",
+            ks.len()
+        );
+    }
+}

@@ -423,7 +423,7 @@ pub fn bloch_tradeoff(cases: &[ReferenceCase], repeats: usize) -> Result<Vec<Blo
                 tz = tz.max(r.zero);
                 match p.path {
                     SolvePath::Proportional => np += 1,
-                    SolvePath::General => ng += 1,
+                    SolvePath::General | SolvePath::Continued => ng += 1,
                     SolvePath::Dense => nd += 1,
                 }
             }

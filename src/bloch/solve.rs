@@ -19,6 +19,7 @@
 use crate::bloch::branches::{classify, Branch};
 use crate::bloch::matrices::{BlochQep, CMat6};
 use crate::error::{Error, Result};
+use crate::model::lattice::norm3;
 use crate::model::Model;
 use crate::qep::cabs;
 use crate::qep::small::{
@@ -35,6 +36,8 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 pub enum SolvePath {
     Proportional,
     General,
+    /// The general path's iteration started from the neighbouring k-point's modes (sweeps).
+    Continued,
     Dense,
 }
 
@@ -46,6 +49,9 @@ impl std::fmt::Display for SolvePath {
             }
             SolvePath::General => {
                 "general (modal start + Rayleigh functional iteration on the QEP)"
+            }
+            SolvePath::Continued => {
+                "continued (the neighbouring k-point's modes + Rayleigh functional iteration on the QEP)"
             }
             SolvePath::Dense => "dense (companion linearisation + refinement on the QEP)",
         })
@@ -321,6 +327,91 @@ fn general_path(q: &BlochQep) -> Vec<RawMode> {
     refine_clusters(q, &mut modes, &xs);
     snap_free_modes(q, &mut modes);
     modes
+}
+
+/// The modes of a solved point in the solver's real form: where a sweep's next point starts.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Seed {
+    k: [f64; 3],
+    modes: [RawMode; 6],
+}
+
+/// Iterations a continued mode may take before its point is solved afresh: a neighbour's
+/// mode converges in one or two, a start that took more has likely met another branch.
+const CONTINUE_ITER: usize = 5;
+
+/// The general path started from the neighbouring point's modes instead of the undamped ones,
+/// as the continuation along a sweep: each mode's vector, extrapolated linearly from
+/// the two points before (`before`, when there are two), starts Rayleigh functional iteration.
+/// The extrapolated start is off by O(h^2) in the step h, so one or two inverse-iteration
+/// steps reach working accuracy, where the undamped start needs three to five.
+///
+/// None (solve afresh) unless every mode converges within [`CONTINUE_ITER`] and the set
+/// passes the same completeness checks as the general path: where two branches come close,
+/// their starts can converge onto one root, and the Newton sums and the independence test of
+/// [`verify_to`] see the root that is missing.
+fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Vec<RawMode>> {
+    let dist = |a: [f64; 3], b: [f64; 3]| norm3([a[0] - b[0], a[1] - b[1], a[2] - b[2]]);
+    let h = dist(q.k, near.k);
+    // extrapolate only forward along an evenly or gradually spaced line (t is the step ratio)
+    let back = before.and_then(|b| {
+        let t = h / dist(near.k, b.k);
+        (t.is_finite() && t <= 2.0).then_some((b, t))
+    });
+    let start = |i: usize, root: fn(&RawMode) -> &(C64, CVec6)| {
+        let x1 = root(&near.modes[i]).1;
+        match back {
+            Some((b, t)) => extrapolate(&root(&b.modes[i]).1, &x1, t),
+            None => x1,
+        }
+    };
+    let starts: [CVec6; 6] = std::array::from_fn(|i| start(i, |m| &m.slow));
+    let mut modes = Vec::with_capacity(6);
+    for (i, m) in near.modes.iter().enumerate() {
+        let p = polish(q, m.slow.0, &starts[i], CONTINUE_ITER);
+        if !(p.residual <= GENERAL_RESIDUAL) {
+            return None;
+        }
+        if !(m.overdamped && p.lambda.im == 0.0) {
+            modes.push(mode_from_root(q, p.lambda, p.x, p.residual));
+            continue;
+        }
+        // an overdamped mode's two real roots have vectors of their own: each is continued
+        // from its own (the other root of one vector's functional is no root)
+        let f = polish(q, m.fast.0, &start(i, |m| &m.fast), CONTINUE_ITER);
+        if !(f.residual <= GENERAL_RESIDUAL && f.lambda.im == 0.0) {
+            return None;
+        }
+        let (slow, fast) = if cabs(p.lambda) <= cabs(f.lambda) {
+            (p, f)
+        } else {
+            (f, p)
+        };
+        modes.push(RawMode {
+            slow: (slow.lambda, slow.x),
+            fast: (fast.lambda, fast.x),
+            overdamped: true,
+            slow_residual: slow.residual,
+        });
+    }
+    refine_clusters(q, &mut modes, &starts);
+    snap_free_modes(q, &mut modes);
+    verify_why(q, &modes, GENERAL_RESIDUAL)
+        .is_none()
+        .then_some(modes)
+}
+
+/// x1 + t (x1 - x0) with x0 first turned to x1's phase (each vector's phase is fixed by its
+/// largest entry, which can move to another index between points). Unit vectors that are
+/// not close (|x0^H x1| < 0.9: another branch, or a basis turned inside a cluster) give x1.
+fn extrapolate(x0: &CVec6, x1: &CVec6, t: f64) -> CVec6 {
+    let c: C64 = (0..6).map(|i| x0[i].conj() * x1[i]).sum();
+    let a = cabs(c);
+    if !(a >= 0.9) {
+        return *x1;
+    }
+    let phase = c / a;
+    std::array::from_fn(|i| x1[i] + (x1[i] - x0[i] * phase) * t)
 }
 
 /// A free mode (Kbar U = Dbar U = 0) is a defective double root w = 0, which iteration and
@@ -946,8 +1037,14 @@ impl BlochSolver {
         BlochQep::new(&self.model, rk)
     }
 
-    /// Raw modes (real form) and the path that produced them.
-    pub(crate) fn raw_modes(&self, q: &BlochQep) -> Result<(Vec<RawMode>, SolvePath, bool)> {
+    /// Raw modes (real form) and the path that produced them; `near` and `before` are the
+    /// seeds of the one or two points solved just before on a sweep (none for a lone point).
+    pub(crate) fn raw_modes(
+        &self,
+        q: &BlochQep,
+        near: Option<&Seed>,
+        before: Option<&Seed>,
+    ) -> Result<(Vec<RawMode>, SolvePath, bool)> {
         match self.path {
             PathChoice::CompanionOnly => Ok((dense_path(q, false)?, SolvePath::Dense, true)),
             PathChoice::Dense => {
@@ -958,6 +1055,9 @@ impl BlochSolver {
             PathChoice::Auto => {
                 if let Some(c) = q.law.proportional_factor() {
                     return Ok((proportional_path(q, c), SolvePath::Proportional, true));
+                }
+                if let Some(m) = near.and_then(|n| continued_path(q, n, before)) {
+                    return Ok((m, SolvePath::Continued, true));
                 }
                 let m = general_path(q);
                 if verify_to(q, &m, GENERAL_RESIDUAL) {
@@ -973,6 +1073,19 @@ impl BlochSolver {
     /// All modes at wave vector R k. `direction` (unit or not) names the propagation
     /// direction used for longitudinal/transverse labels when k = 0; otherwise k's own.
     pub fn solve(&self, rk: [f64; 3], direction: Option<[f64; 3]>) -> Result<BlochPoint> {
+        Ok(self.solve_seeded(rk, direction, None, None)?.0)
+    }
+
+    /// [`Self::solve`] on a sweep: started from the seeds of the one or two points solved just
+    /// before (`near` the nearer), and returning this point's seed for the next one (None where
+    /// its checks failed: the next point then starts afresh).
+    pub(crate) fn solve_seeded(
+        &self,
+        rk: [f64; 3],
+        direction: Option<[f64; 3]>,
+        near: Option<&Seed>,
+        before: Option<&Seed>,
+    ) -> Result<(BlochPoint, Option<Seed>)> {
         for (i, v) in rk.iter().enumerate() {
             if !v.is_finite() {
                 return Err(Error::invalid(
@@ -983,7 +1096,11 @@ impl BlochSolver {
             }
         }
         let q = self.qep(rk);
-        let (raw, path, verified) = self.raw_modes(&q)?;
+        let (raw, path, verified) = self.raw_modes(&q, near, before)?;
+        let seed = match <[RawMode; 6]>::try_from(raw.as_slice()) {
+            Ok(modes) if verified => Some(Seed { k: rk, modes }),
+            _ => None,
+        };
         let dir = label_direction(rk, direction);
         let labels = classify(&q, &raw, dir);
         let mut modes: Vec<Mode> = Vec::with_capacity(6);
@@ -1012,12 +1129,15 @@ impl BlochSolver {
                 .cmp(&b.branch.order())
                 .then(a.root.omega.re.total_cmp(&b.root.omega.re))
         });
-        Ok(BlochPoint {
-            k: rk,
-            modes,
-            path,
-            verified,
-        })
+        Ok((
+            BlochPoint {
+                k: rk,
+                modes,
+                path,
+                verified,
+            },
+            seed,
+        ))
     }
 }
 

@@ -4,12 +4,13 @@
 //! solve.
 
 use crate::bloch::branches::Branch;
-use crate::bloch::solve::{BlochPoint, BlochSolver};
+use crate::bloch::solve::{BlochPoint, BlochSolver, Seed};
 use crate::error::Result;
 use crate::model::units::khat_from_rk;
 use crate::qep::cabs;
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// One sweep point: its abscissa (khat or path distance) and its solution.
 #[derive(Debug, Clone)]
@@ -66,10 +67,17 @@ impl BlochSolver {
         let points = if breaks.len() <= 2 {
             self.solve_and_follow(ks, direction)?
         } else {
-            let mut points: Vec<BlochPoint> = ks
-                .par_iter()
-                .map(|&k| self.solve(k, direction))
-                .collect::<Result<Vec<_>>>()?;
+            // each segment in runs of its own: continuation does not turn corners
+            let mut runs = Vec::new();
+            for (i, w) in breaks.windows(2).enumerate() {
+                let end = if i + 2 == breaks.len() {
+                    w[1] + 1
+                } else {
+                    w[1]
+                };
+                runs.extend(split_runs(w[0]..end));
+            }
+            let mut points = self.solve_runs(&runs, |j| ks[j], direction)?;
             follow_in_segments(&mut points, &breaks, self.model.q);
             points
         };
@@ -111,10 +119,7 @@ impl BlochSolver {
         let at = |j: usize| if reversed { ks[n - 1 - j] } else { ks[j] };
         let solve_chunk = |c: usize| -> Result<Vec<BlochPoint>> {
             let range = c * PIPELINE_CHUNK..((c + 1) * PIPELINE_CHUNK).min(n);
-            range
-                .into_par_iter()
-                .map(|j| self.solve(at(j), direction))
-                .collect()
+            self.solve_runs(&split_runs(range), at, direction)
         };
         let chunks = n.div_ceil(PIPELINE_CHUNK);
         let mut out: Vec<BlochPoint> = Vec::with_capacity(n);
@@ -154,6 +159,55 @@ impl BlochSolver {
         }
         Ok(out)
     }
+}
+
+impl BlochSolver {
+    /// Solves the points `at(j)` of each run in parallel over the runs; inside a run in order,
+    /// each point started from the one or two before it (continuation). Returns the points in
+    /// the order of the runs.
+    fn solve_runs(
+        &self,
+        runs: &[Range<usize>],
+        at: impl Fn(usize) -> [f64; 3] + Sync,
+        direction: Option<[f64; 3]>,
+    ) -> Result<Vec<BlochPoint>> {
+        let parts = runs
+            .par_iter()
+            .map(|r| {
+                let mut out = Vec::with_capacity(r.len());
+                let (mut near, mut before): (Option<Seed>, Option<Seed>) = (None, None);
+                for j in r.clone() {
+                    let (p, seed) =
+                        self.solve_seeded(at(j), direction, near.as_ref(), before.as_ref())?;
+                    // a point whose checks failed starts the next one afresh
+                    before = if seed.is_some() { near } else { None };
+                    near = seed;
+                    out.push(p);
+                }
+                Ok(out)
+            })
+            .collect::<Result<Vec<Vec<BlochPoint>>>>()?;
+        // moved, not cloned (`concat` would clone every point's modes)
+        let mut out = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+        for p in parts {
+            out.extend(p);
+        }
+        Ok(out)
+    }
+}
+
+/// Points of one continuation run (see [`BlochSolver::solve_runs`]): each run starts with a
+/// full solve, so runs are long enough to make that rare and short enough that a chunk holds
+/// runs for every thread. Fixed, so that results do not depend on the number of threads.
+const RUN: usize = 256;
+
+/// `range` cut into runs of [`RUN`] points.
+fn split_runs(range: Range<usize>) -> Vec<Range<usize>> {
+    range
+        .clone()
+        .step_by(RUN)
+        .map(|a| a..(a + RUN).min(range.end))
+        .collect()
 }
 
 /// Points per chunk of [`BlochSolver::solve_and_follow`]: a few ms of work, so that the
@@ -715,8 +769,9 @@ fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
 mod tests {
     use super::*;
 
-    /// The pipelined sweep of a straight segment (solved in chunks, followed beside the next
-    /// chunk's solve) labels and orders every point as following the whole solved list
+    /// The pipelined sweep of a straight segment (solved in chunks of continuation runs,
+    /// followed beside the next chunk's solve) labels and orders every point as following
+    /// the whole list of points solved alone
     /// does, outward and inward, across several chunks and through BCC's crossings along
     /// [110] (where following reorders the modes of about a sixth of the points).
     #[test]
@@ -739,9 +794,11 @@ mod tests {
             let mut relabelled = 0;
             for (p, w) in swept.points.iter().zip(&whole) {
                 assert_eq!(p.point.k, w.k);
+                // the sweep's points are continued from their neighbours, the list's solved
+                // alone: the same roots to rounding, and the same labels
                 for (a, b) in p.point.modes.iter().zip(&w.modes) {
                     assert_eq!(a.branch, b.branch);
-                    assert_eq!(a.root.omega, b.root.omega);
+                    assert!(cabs(a.root.omega - b.root.omega) <= 1e-14 * cabs(b.root.omega));
                 }
                 let own = solver.solve(w.k, Some(dir)).unwrap();
                 relabelled += usize::from(

@@ -223,12 +223,13 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn report_paths(sweep: &Sweep, elapsed: f64) {
-    let mut counts = [0usize; 3];
+    let mut counts = [0usize; 4];
     for p in &sweep.points {
         counts[match p.point.path {
             SolvePath::Proportional => 0,
             SolvePath::General => 1,
-            SolvePath::Dense => 2,
+            SolvePath::Continued => 2,
+            SolvePath::Dense => 3,
         }] += 1;
     }
     let n = sweep.points.len();
@@ -239,6 +240,7 @@ fn report_paths(sweep: &Sweep, elapsed: f64) {
     for (c, path) in counts.iter().zip([
         SolvePath::Proportional,
         SolvePath::General,
+        SolvePath::Continued,
         SolvePath::Dense,
     ]) {
         if *c > 0 {
