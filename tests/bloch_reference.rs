@@ -346,3 +346,59 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
         );
     }
 }
+
+/// The points of the extreme parameter grid (`benches/scan_bloch_extremes.sh extreme`)
+/// where a point solved alone used to fail its checks, all of them heavily overdamped (zeta
+/// 10-100, mostly rK 0.01 with rD 100), against the 60-digit reference
+/// (`bloch_mpmath.py --extreme`). The companion split real double roots of size 5e-7 beside
+/// roots of 6.4e4 into complex pairs, and their refinement then took a fast root for the
+/// second one. Every point must now pass its checks and hold the reference roots, except
+/// one (SC, zeta 100, rK 0.01, rD 0, Q 0.1, at R k = 0.907 (1, 1, 1)), which is still
+/// flagged: a point that fails is reported, never silently wrong.
+#[test]
+fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
+    let text = include_str!("reference/bloch_extreme_roots.json");
+    let doc: Value = serde_json::from_str(text).unwrap();
+    let cases = doc["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 64);
+    let mut flagged = Vec::new();
+    for c in cases {
+        let lat: LatticeKind = c["lattice"].as_str().unwrap().parse().unwrap();
+        let kb: Vec<u64> = c["k_bits"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        let k = [
+            f64::from_bits(kb[0]),
+            f64::from_bits(kb[1]),
+            f64::from_bits(kb[2]),
+        ];
+        let num = |f: &str| c[f].as_f64().unwrap();
+        let law = ContactLaw::nondimensional(num("zeta"), num("rk"), num("rd")).unwrap();
+        let model = Model::new(Lattice::new(lat).unwrap(), law, num("q")).unwrap();
+        let want: Vec<C64> = c["roots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| C64::new(r[0].as_f64().unwrap(), r[1].as_f64().unwrap()))
+            .collect();
+        let p = BlochSolver::new(model).unwrap().solve(k, None).unwrap();
+        let name = format!(
+            "{} zeta {} rK {} rD {} Q {} k {k:?}",
+            lat,
+            num("zeta"),
+            num("rk"),
+            num("rd"),
+            num("q")
+        );
+        if !p.verified {
+            flagged.push(name);
+            continue;
+        }
+        let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
+        compare(&got, &want, false).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    assert!(flagged.len() <= 1, "flagged: {flagged:?}");
+}

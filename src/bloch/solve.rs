@@ -650,6 +650,14 @@ fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f
 /// overdamped roots of 1e-5 beside fast ones of 1e6) stay above it.
 const ZERO_ROOT: f64 = 100.0 * f64::EPSILON;
 
+/// A companion pair whose imaginary part is below this fraction of the largest root may be a
+/// real double root that rounding split, however small the pair is against that part: the
+/// companion's absolute error is about eps times the largest root (FCC at zeta 100, rK 0.01,
+/// rD 100, Q 5, khat 0.001: a real pair of rotation roots at lambda = -5e-7 came out as
+/// -5e-7 +- 1.1e-12j beside roots of 6.4e4). Only a gate: both roots must then polish onto
+/// the real axis to working precision.
+const SPLIT_PAIR: f64 = 1e3 * f64::EPSILON;
+
 /// How far (relative) a cluster's refined root may move from the cluster's mean.
 const STAYED: f64 = 1e-6;
 
@@ -797,7 +805,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
         if l.im < 0.0 {
             continue;
         }
-        if refine && l.im > 0.0 && l.im <= 1e-6 * cabs(l) {
+        if refine && l.im > 0.0 && (l.im <= 1e-6 * cabs(l) || l.im <= SPLIT_PAIR * rho) {
             // a real double root (e.g. the TO pair of an overdamped [001] mode) that rounding
             // split into a complex pair: two real roots with the vectors x and conj(x); taken
             // for one underdamped pair, its second root would be sought as the other root of
