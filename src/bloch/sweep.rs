@@ -117,11 +117,11 @@ impl BlochSolver {
         let n = ks.len();
         let reversed = n >= 3 && norm(ks[n - 1]) < norm(ks[0]);
         let at = |j: usize| if reversed { ks[n - 1 - j] } else { ks[j] };
+        let bounds = pipeline_chunks(n);
         let solve_chunk = |c: usize| -> Result<Vec<BlochPoint>> {
-            let range = c * PIPELINE_CHUNK..((c + 1) * PIPELINE_CHUNK).min(n);
-            self.solve_runs(&split_runs(range), at, direction)
+            self.solve_runs(&split_runs(bounds[c].clone()), at, direction)
         };
-        let chunks = n.div_ceil(PIPELINE_CHUNK);
+        let chunks = bounds.len();
         let mut out: Vec<BlochPoint> = Vec::with_capacity(n);
         let mut follower: Option<BranchFollower> = None;
         let mut current = if chunks > 0 {
@@ -210,9 +210,35 @@ fn split_runs(range: Range<usize>) -> Vec<Range<usize>> {
         .collect()
 }
 
-/// Points per chunk of [`BlochSolver::solve_and_follow`]: a few ms of work, so that the
-/// pipeline fills at once and the last chunk's following (not overlapped) is short.
+/// Points per chunk of [`BlochSolver::solve_and_follow`] at both ends of the sweep: a few
+/// ms of work, so that the pipeline fills at once and the last chunk's following (not
+/// overlapped) is short.
 const PIPELINE_CHUNK: usize = 2048;
+
+/// Points per chunk in between: each chunk's solve ends with threads idle for up to one
+/// continuation run, which long chunks make rare.
+const PIPELINE_CHUNK_LONG: usize = 4 * PIPELINE_CHUNK;
+
+/// The chunks of a sweep of `n` points: [`PIPELINE_CHUNK`] first and last,
+/// [`PIPELINE_CHUNK_LONG`] between.
+fn pipeline_chunks(n: usize) -> Vec<Range<usize>> {
+    let mut out = Vec::new();
+    let mut a = 0;
+    while a < n {
+        let rest = n - a;
+        let len = if a == 0 || rest <= PIPELINE_CHUNK {
+            PIPELINE_CHUNK.min(rest)
+        } else if rest > PIPELINE_CHUNK_LONG + PIPELINE_CHUNK {
+            PIPELINE_CHUNK_LONG
+        } else {
+            // the one before the last: it leaves PIPELINE_CHUNK
+            rest - PIPELINE_CHUNK
+        };
+        out.push(a..a + len);
+        a += len;
+    }
+    out
+}
 
 fn norm(k: [f64; 3]) -> f64 {
     (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt()
@@ -811,6 +837,29 @@ mod tests {
             // the following changed something: the test is not comparing own labels only
             assert!(relabelled > 0);
         }
+    }
+
+    /// The chunks cover the sweep in order, short at both ends.
+    #[test]
+    fn pipeline_chunks_cover_the_sweep_short_at_both_ends() {
+        for n in [0, 1, 2047, 2048, 2049, 10_240, 10_241, 12_289, 100_000] {
+            let c = pipeline_chunks(n);
+            assert_eq!(c.iter().map(|r| r.len()).sum::<usize>(), n);
+            for w in c.windows(2) {
+                assert_eq!(w[0].end, w[1].start);
+            }
+            assert!(c
+                .iter()
+                .all(|r| !r.is_empty() && r.len() <= PIPELINE_CHUNK_LONG));
+            if n > 0 {
+                assert_eq!(c[0].len(), PIPELINE_CHUNK.min(n));
+                assert!(c[c.len() - 1].len() <= PIPELINE_CHUNK);
+            }
+        }
+        assert_eq!(
+            pipeline_chunks(100_000).len(),
+            2 + (100_000usize - 2 * 2048).div_ceil(8192)
+        );
     }
 
     /// A fixed pseudo-random sequence in [0, 1) (64-bit LCG): reproducible test tables.
