@@ -257,7 +257,9 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
             path.push(std::array::from_fn(|c| w[0][c] + t * (w[1][c] - w[0][c])));
         }
     }
-    let cases: Vec<(&str, Lattice, f64, f64, f64, Vec<[f64; 3]>)> = vec![
+    // (name, lattice, zeta, rK, rD, wave vectors R k)
+    type SweepCase = (&'static str, Lattice, f64, f64, f64, Vec<[f64; 3]>);
+    let cases: Vec<SweepCase> = vec![
         (
             "FCC [001]",
             Lattice::fcc(),

@@ -369,7 +369,8 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
     let mut modes = Vec::with_capacity(6);
     for (i, m) in near.modes.iter().enumerate() {
         let p = polish(q, m.slow.0, &starts[i], CONTINUE_ITER);
-        if !(p.residual <= GENERAL_RESIDUAL) {
+        let converged = p.residual <= GENERAL_RESIDUAL; // false for NaN
+        if !converged {
             return None;
         }
         if !(m.overdamped && p.lambda.im == 0.0) {
@@ -407,7 +408,8 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
 fn extrapolate(x0: &CVec6, x1: &CVec6, t: f64) -> CVec6 {
     let c: C64 = (0..6).map(|i| x0[i].conj() * x1[i]).sum();
     let a = cabs(c);
-    if !(a >= 0.9) {
+    let close = a >= 0.9; // false for NaN
+    if !close {
         return *x1;
     }
     let phase = c / a;
