@@ -422,8 +422,11 @@ fn extrapolate(x0: &CVec6, x1: &CVec6, t: f64) -> CVec6 {
 /// its vector vanish to rounding (eps^2 times the scale for an exact null vector; 1e-26 keeps
 /// every root above about 1e-13 as it is), the pair is exactly w = 0.
 fn snap_free_modes(q: &BlochQep, modes: &mut [RawMode]) {
+    // free_vector's size test, once for all modes (most have no tiny root)
+    let tiny = 1e-6 * free_scale(q).sqrt();
     for m in modes.iter_mut() {
-        if cabs(m.slow.0) == 0.0 && cabs(m.fast.0) == 0.0 {
+        let (a, b) = (cabs(m.slow.0), cabs(m.fast.0));
+        if (a == 0.0 && b == 0.0) || a > tiny || b > tiny {
             continue;
         }
         if let (Some(x), Some(_)) = (

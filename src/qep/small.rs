@@ -550,7 +550,13 @@ pub fn normalize(x: &mut CVec6) {
 /// Relative residual ||Q(lambda) x|| / ((|l|^2 ||M|| + |l| ||D|| + ||K||) ||x||), Frobenius
 /// norms, on the real form.
 pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
-    let r = if x.iter().all(|v| v.im == 0.0) {
+    residual_and_dx(q, l, x).0
+}
+
+/// [`residual`] and the product D x it forms on the way (the next inverse-iteration step's
+/// right-hand side Q'(l) x = (2 l M + D) x needs it again).
+fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
+    let (r, dx) = if x.iter().all(|v| v.im == 0.0) {
         // real vectors (undamped and proportional modes): real products, half the work
         let xr: [f64; 6] = x.map(|v| v.re);
         let (mut kx, mut dx) = ([0.0; 6], [0.0; 6]);
@@ -561,7 +567,8 @@ pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
             }
         }
         let l2 = l * l;
-        std::array::from_fn(|i| l2 * (xr[i] * q.m[i]) + l * dx[i] + kx[i])
+        let r: CVec6 = std::array::from_fn(|i| l2 * (xr[i] * q.m[i]) + l * dx[i] + kx[i]);
+        (r, dx.map(|v| C64::new(v, 0.0)))
     } else {
         let kx = matvec(&q.stiffness, x);
         let dx = matvec(&q.damping, x);
@@ -569,17 +576,13 @@ pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
         for i in 0..6 {
             r[i] = l * l * (x[i] * q.m[i]) + l * dx[i] + kx[i];
         }
-        r
+        (r, dx)
     };
     let nr: f64 = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
     let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
     let [nm, nd, nk] = q.norms;
     let denom = (l.norm_sqr() * nm + l.norm_sqr().sqrt() * nd + nk) * nx;
-    if denom == 0.0 {
-        0.0
-    } else {
-        nr / denom
-    }
+    (if denom == 0.0 { 0.0 } else { nr / denom }, dx)
 }
 
 /// Outcome of Rayleigh functional iteration.
@@ -636,7 +639,7 @@ pub fn polish_against(
     m_orthogonalize(q, &mut x, against);
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
-    let mut res = residual(q, l, &x);
+    let (mut res, mut dx) = residual_and_dx(q, l, &x);
     // an exact eigenpair (free modes, exactly singular Q) needs no refinement
     if res <= 2.0 * f64::EPSILON {
         return Polished {
@@ -651,7 +654,6 @@ pub fn polish_against(
         it += 1;
         let qm = qmat(q, l);
         // b = Q'(l) x = (2 l M + D) x
-        let dx = matvec(&q.damping, &x);
         let mut b = [ZERO; 6];
         for i in 0..6 {
             b[i] = 2.0 * l * (x[i] * q.m[i]) + dx[i];
@@ -682,7 +684,7 @@ pub fn polish_against(
         let dl = (ln - l).norm_sqr().sqrt();
         x = xn;
         l = ln;
-        res = residual(q, l, &x);
+        (res, dx) = residual_and_dx(q, l, &x);
         // converged: the root stopped moving, or the pair is backward stable to the rounding
         // floor after a step so small (<= 1e-8 |l|) that quadratic convergence leaves nothing
         // for the next one (the modal start usually gets there in one step, and the confirming
