@@ -354,9 +354,9 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
 /// 10-100, mostly rK 0.01 with rD 100), against the 60-digit reference
 /// (`bloch_mpmath.py --extreme`). The companion split real double roots of size 5e-7 beside
 /// roots of 6.4e4 into complex pairs, and their refinement then took a fast root for the
-/// second one. Every point must now pass its checks and hold the reference roots, except
-/// one (SC, zeta 100, rK 0.01, rD 0, Q 0.1, at R k = 0.907 (1, 1, 1)), which is still
-/// flagged: a point that fails is reported, never silently wrong.
+/// second one; at SC, zeta 100, rK 0.01, rD 0, Q 0.1, R k = 0.907 (1, 1, 1) the refinement
+/// of a double complex pair left the pair for a real root. Every point must now pass its
+/// checks and hold the reference roots.
 #[test]
 fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
     let text = include_str!("reference/bloch_extreme_roots.json");
@@ -402,5 +402,5 @@ fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
         let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
         compare(&got, &want, false).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
-    assert!(flagged.len() <= 1, "flagged: {flagged:?}");
+    assert!(flagged.is_empty(), "flagged: {flagged:?}");
 }

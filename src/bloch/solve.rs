@@ -547,11 +547,15 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
                 starts[t % starts.len()]
             };
             let p = polish_against(q, modes[j].slow.0, &start, &found, 12);
-            if p.residual > 1e-13 || q.mass_form(&p.x) == 0.0 {
+            // deflated, an iteration can leave the cluster for another root (SC at zeta 100,
+            // rK 0.01, rD 0, Q 0.1: a member of a double pair at 0.55 went to a real root at
+            // 5.1e-3j, and the point lost a root)
+            let left = cabs(p.lambda - lbar) > STAYED * cabs(lbar);
+            if p.residual > 1e-13 || q.mass_form(&p.x) == 0.0 || left {
                 if std::env::var_os("GRAINWAVE_DEBUG").is_some() {
                     eprintln!(
-                        "cluster at {} not exact: residual {:e}",
-                        modes[j].slow.0, p.residual
+                        "cluster at {} not exact: residual {:e}, root {}",
+                        modes[j].slow.0, p.residual, p.lambda
                     );
                 }
                 new.clear();
