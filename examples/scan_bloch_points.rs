@@ -4,18 +4,98 @@
 //! completeness checks and the count of roots with a backward error above 1e-13.
 //!
 //!     cargo run --release --example scan_bloch_points [wide|extreme]
+//!     cargo run --release --example scan_bloch_points random SEED [CASES] [MAX]
 //!
 //! wide (default): zeta 0, 1e-8, 0.01, 0.3, 1, 3; rK and rD 0, 0.1, 1, 10; Q 0.4; five
 //! directions; 100 log-spaced khat from 0.001 to 1 (144,000 points).
 //! extreme: zeta 0.05-100, rK and rD 0-100, Q 0.1, 2/3, 5; three directions; 60 khat.
+//! random: CASES (default 4000) laws of a random lattice, zeta log-uniform in [1e-9, MAX]
+//! (0 for a tenth), rK and rD log-uniform in [1e-3, MAX] (0 for 15 % each), Q in
+//! [0.05, 20]; 50 random wave vectors each, |R k| log-uniform in [1e-6, 4]. MAX defaults
+//! to 100.
 
 use grainwave::bloch::sweep::{logspace, straight_line};
 use grainwave::bloch::BlochSolver;
 use grainwave::model::{ContactLaw, Lattice, Model};
 use rayon::prelude::*;
 
+/// A fixed pseudo-random sequence in [0, 1) (64-bit LCG): reproducible scans.
+fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    move || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The random scan: each failing point with its parameters, and the counts.
+fn random(seed: u64, cases: u64, max: f64) -> grainwave::Result<()> {
+    let lu = |u: f64, a: f64, b: f64| (a.ln() + u * (b.ln() - a.ln())).exp();
+    let results: Vec<(usize, usize, Vec<String>)> = (0..cases)
+        .into_par_iter()
+        .map(|c| {
+            let mut u = uniform(seed.wrapping_mul(1_000_003).wrapping_add(c));
+            let (name, lattice) = [
+                ("fcc", Lattice::fcc()),
+                ("bcc", Lattice::bcc()),
+                ("sc", Lattice::sc()),
+            ][(u() * 3.0) as usize % 3]
+                .clone();
+            let zeta = if u() < 0.1 { 0.0 } else { lu(u(), 1e-9, max) };
+            let rk = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+            let rd = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+            let q = lu(u(), 0.05, 20.0);
+            let law = ContactLaw::nondimensional(zeta, rk, rd)?;
+            let solver = BlochSolver::new(Model::new(lattice, law, q)?)?;
+            let (mut loose, mut failed) = (0, Vec::new());
+            for _ in 0..50 {
+                let d = [u() - 0.5, u() - 0.5, u() - 0.5];
+                let m = lu(u(), 1e-6, 4.0) / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let k = d.map(|v| m * v);
+                let p = solver.solve(k, None)?;
+                loose += p
+                    .all_roots()
+                    .iter()
+                    .filter(|r| r.backward_error > 1e-13)
+                    .count();
+                if !p.verified {
+                    failed.push(format!(
+                        "{name} zeta {zeta:e} rK {rk:e} rD {rd:e} Q {q:e}: R k = {k:?}"
+                    ));
+                }
+            }
+            Ok((50, loose, failed))
+        })
+        .collect::<grainwave::Result<_>>()?;
+    report(&format!("random (seed {seed}, max {max})"), &results);
+    Ok(())
+}
+
+/// Prints the failing points and the counts.
+fn report(grid: &str, results: &[(usize, usize, Vec<String>)]) {
+    let points: usize = results.iter().map(|r| r.0).sum();
+    let loose: usize = results.iter().map(|r| r.1).sum();
+    let failed: Vec<&String> = results.iter().flat_map(|r| &r.2).collect();
+    for f in &failed {
+        println!("failing its checks: {f}");
+    }
+    println!(
+        "{grid} grid, points solved alone: {points} points, {} failing their checks, {loose} roots with backward error > 1e-13",
+        failed.len()
+    );
+}
+
 fn main() -> grainwave::Result<()> {
-    let grid = std::env::args().nth(1).unwrap_or_else(|| "wide".into());
+    let args: Vec<String> = std::env::args().collect();
+    let grid = args.get(1).cloned().unwrap_or_else(|| "wide".into());
+    if grid == "random" {
+        let arg = |i: usize, d: f64| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
+        return random(arg(2, 1.0) as u64, arg(3, 4000.0) as u64, arg(4, 100.0));
+    }
     type Grid = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<[f64; 3]>, usize);
     let (zetas, ratios, qs, dirs, n): Grid = match grid.as_str() {
         "wide" => (
@@ -39,7 +119,7 @@ fn main() -> grainwave::Result<()> {
             60,
         ),
         other => {
-            eprintln!("error: unknown grid '{other}' (wide or extreme)");
+            eprintln!("error: unknown grid '{other}' (wide, extreme or random)");
             std::process::exit(2);
         }
     };
@@ -86,15 +166,6 @@ fn main() -> grainwave::Result<()> {
             Ok((points, loose, failed))
         })
         .collect::<grainwave::Result<_>>()?;
-    let points: usize = results.iter().map(|r| r.0).sum();
-    let loose: usize = results.iter().map(|r| r.1).sum();
-    let failed: Vec<&String> = results.iter().flat_map(|r| &r.2).collect();
-    for f in &failed {
-        println!("failing its checks: {f}");
-    }
-    println!(
-        "{grid} grid, points solved alone: {points} points, {} failing their checks, {loose} roots with backward error > 1e-13",
-        failed.len()
-    );
+    report(&grid, &results);
     Ok(())
 }

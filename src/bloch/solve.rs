@@ -589,13 +589,20 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
     }
 }
 
-/// Real roots that coincide (sorted by size; to 1e-8 relative, or all zero to the companion's
-/// precision, [`ZERO_ROOT`]) with a member that is no eigenvector to working precision, or
-/// with two members sharing one vector: the
+/// Real roots that coincide (sorted by size; to [`NEAR_REAL`] relative, or all zero to the
+/// companion's precision, [`ZERO_ROOT`]) with a member that is no eigenvector to working
+/// precision, or with two members sharing one vector: the
 /// companion's vectors of a repeated eigenvalue can be far off (rK = 0 leaves the rotations
 /// without stiffness, a triple root at exactly 0 whose companion vectors had residuals of
 /// 1e-10). Their eigenspace is rebuilt from the null space of Q at the cluster's root (0 for
 /// the zero cluster).
+/// How close (relative) real roots must be to be rebuilt as one cluster by
+/// [`refine_real_clusters`]: wide enough to take in a near-degenerate cluster whose members
+/// polished onto one root (BCC at zeta 68.8, rK 2.72, rD 81.8, Q 7.93: three slow roots within
+/// 5e-8 of 2.4149e-4j, two of them merged, the third 1.1e-8 from them), while the gate (a
+/// merged pair or an inexact member) leaves distinct exact roots as they are.
+const NEAR_REAL: f64 = 1e-6;
+
 fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
     let scale = reals.iter().map(|r| cabs(r.0)).fold(0.0, f64::max);
     let zero = |l: C64| cabs(l) <= ZERO_ROOT * scale;
@@ -605,7 +612,7 @@ fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
         let mut j = i + 1;
         while j < reals.len()
             && ((zero(li) && zero(reals[j].0))
-                || cabs(reals[j].0 - li) <= 1e-8 * cabs(li).max(cabs(reals[j].0)))
+                || cabs(reals[j].0 - li) <= NEAR_REAL * cabs(li).max(cabs(reals[j].0)))
         {
             j += 1;
         }
