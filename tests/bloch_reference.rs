@@ -355,15 +355,16 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
 /// (`bloch_mpmath.py --extreme`). The companion split real double roots of size 5e-7 beside
 /// roots of 6.4e4 into complex pairs, and their refinement then took a fast root for the
 /// second one; at SC, zeta 100, rK 0.01, rD 0, Q 0.1, R k = 0.907 (1, 1, 1) the refinement
-/// of a double complex pair left the pair for a real root. The last point is from a random
-/// scan (BCC, zeta 68.8, rK 2.72, rD 81.8, Q 7.93), where two of a near-triple of slow roots
-/// merged. Every point must now pass its checks and hold the reference roots.
+/// of a double complex pair left the pair for a real root. The last three points are from
+/// random scans (`scan_bloch_points random`), where two of a near-triple of slow roots (within
+/// 1.2e-9 to 1.3e-6 of each other) merged. Every point must now pass its checks and hold the
+/// reference roots.
 #[test]
 fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
     let text = include_str!("reference/bloch_extreme_roots.json");
     let doc: Value = serde_json::from_str(text).unwrap();
     let cases = doc["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 65);
+    assert_eq!(cases.len(), 67);
     let mut flagged = Vec::new();
     for c in cases {
         let lat: LatticeKind = c["lattice"].as_str().unwrap().parse().unwrap();

@@ -599,9 +599,10 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
 /// How close (relative) real roots must be to be rebuilt as one cluster by
 /// [`refine_real_clusters`]: wide enough to take in a near-degenerate cluster whose members
 /// polished onto one root (BCC at zeta 68.8, rK 2.72, rD 81.8, Q 7.93: three slow roots within
-/// 5e-8 of 2.4149e-4j, two of them merged, the third 1.1e-8 from them), while the gate (a
-/// merged pair or an inexact member) leaves distinct exact roots as they are.
-const NEAR_REAL: f64 = 1e-6;
+/// 5e-8 of 2.4149e-4j, two of them merged, the third 1.1e-8 from them; SC at zeta 22.1, rK
+/// 0.0065, rD 34.8, Q 5.61: the third 1.3e-6 from the merged pair), while the gate (a merged
+/// pair or an inexact member) leaves distinct exact roots as they are.
+const NEAR_REAL: f64 = 1e-5;
 
 fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
     let scale = reals.iter().map(|r| cabs(r.0)).fold(0.0, f64::max);
@@ -625,7 +626,9 @@ fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
             } else {
                 reals[i..j].iter().map(|r| r.0).sum::<C64>() / (j - i) as f64
             };
-            if let Some(v) = null_space_modes(q, l, j - i) {
+            let rebuilt = null_space_modes(q, l, j - i)
+                .or_else(|| (l.re != 0.0).then(|| projected_cluster_modes(q, l.re, j - i))?);
+            if let Some(v) = rebuilt {
                 for (r, (lv, x, _)) in reals[i..j].iter_mut().zip(v) {
                     *r = (C64::new(lv.re, 0.0), x);
                 }
@@ -656,6 +659,73 @@ fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f
         }
         found.push(p.x);
         out.push((p.lambda, p.x, p.residual));
+    }
+    Some(out)
+}
+
+/// `m` eigenpairs of a near-degenerate cluster of real roots about `l` by Rayleigh-Ritz,
+/// where [`null_space_modes`] fails: its deflation keeps each vector M-orthogonal to those
+/// found, but the eigenvectors of *distinct* near roots are not M-orthogonal, and it stalls
+/// (SC at zeta 46.5, rK 18.6, rD 84.3, Q 5.58: three roots within 1.2e-9 of 2.36987e-3j,
+/// two polished onto one). The m eigenvectors of the real symmetric Q(l) of smallest
+/// |eigenvalue| span the cluster's vectors to first order; the QEP projected onto them
+/// (M-orthonormal basis) is solved by its companion, and its m roots nearest `l` are lifted
+/// back and polished one by one, undeflated. None unless the m pairs are exact, real,
+/// pairwise independent and stayed near `l`.
+fn projected_cluster_modes(q: &BlochQep, l: f64, m: usize) -> Option<Vec<(C64, CVec6, f64)>> {
+    let qm = qmat(q, C64::new(l, 0.0));
+    let (ev, v) = jacobi6(std::array::from_fn(|i| {
+        std::array::from_fn(|j| qm[i][j].re)
+    }));
+    let mut idx: Vec<usize> = (0..6).collect();
+    idx.sort_by(|&a, &b| ev[a].abs().total_cmp(&ev[b].abs()));
+    let mut basis: Vec<[f64; 6]> = Vec::with_capacity(m);
+    for &c in idx.iter().take(m) {
+        let mut x: [f64; 6] = std::array::from_fn(|i| v[i][c]);
+        for _ in 0..2 {
+            for b in &basis {
+                let p: f64 = (0..6).map(|i| b[i] * q.m[i] * x[i]).sum();
+                for i in 0..6 {
+                    x[i] -= p * b[i];
+                }
+            }
+        }
+        let norm = (0..6).map(|i| q.m[i] * x[i] * x[i]).sum::<f64>().sqrt();
+        let independent = norm > 0.0; // false for NaN
+        if !independent {
+            return None;
+        }
+        basis.push(x.map(|v| v / norm));
+    }
+    let project = |a: &[[f64; 6]; 6]| -> Vec<Vec<f64>> {
+        (0..m)
+            .map(|r| {
+                (0..m)
+                    .map(|c| {
+                        (0..6)
+                            .map(|i| {
+                                basis[r][i] * (0..6).map(|j| a[i][j] * basis[c][j]).sum::<f64>()
+                            })
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let pairs = companion_eig(&vec![1.0; m], &project(&q.damping), &project(&q.stiffness)).ok()?;
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by(|&a, &b| cabs(pairs[a].0 - l).total_cmp(&cabs(pairs[b].0 - l)));
+    let mut out: Vec<(C64, CVec6, f64)> = Vec::with_capacity(m);
+    for &p in order.iter().take(m) {
+        let (lp, y) = &pairs[p];
+        let x: CVec6 = std::array::from_fn(|i| (0..m).map(|r| y[r] * basis[r][i]).sum());
+        let pol = polish(q, C64::new(lp.re, 0.0), &x, 12);
+        let stayed = cabs(pol.lambda - l) <= STAYED * l.abs();
+        let independent = out.iter().all(|o| overlap(q, &o.1, &pol.x) <= 0.5);
+        if pol.residual > 1e-13 || pol.lambda.im != 0.0 || !stayed || !independent {
+            return None;
+        }
+        out.push((pol.lambda, pol.x, pol.residual));
     }
     Some(out)
 }

@@ -120,8 +120,9 @@ def main():
 
 # The points of `benches/scan_bloch_extremes.sh extreme` (zeta 0.05-100, rK and rD 0-100,
 # Q 0.1, 2/3, 5, 60 log-spaced khat from 0.001 to 1) where a point solved alone failed its
-# completeness checks before session 17, and (last) a point of a random scan where two of a
-# near-triple of slow roots merged: (lattice, zeta, rK, rD, Q, R k).
+# completeness checks before session 17, and (last) three points of random scans
+# (`scan_bloch_points random`) where two of a near-triple of slow roots merged:
+# (lattice, zeta, rK, rD, Q, R k).
 EXTREME_POINTS = [
     ('fcc', 10.0, 0.01, 100.0, 0.1, (0.42342903647826785, -0.705715060797113, 1.129144097275381)),
     ('fcc', 10.0, 0.01, 100.0, 0.1, (0.5050355638157576, 0.5050355638157576, 0.5050355638157576)),
@@ -188,6 +189,8 @@ EXTREME_POINTS = [
     ('sc', 100.0, 0.01, 100.0, 5.0, (0.08721879798985803, 0.08721879798985803, 0.08721879798985803)),
     ('sc', 100.0, 0.01, 100.0, 5.0, (0.3996014415680678, 0.3996014415680678, 0.3996014415680678)),
     ('bcc', 68.7637733109203, 2.7174572247072053, 81.82243879036238, 7.931056496505262, (0.578040249358132, -0.531009392708597, -1.2327535680709194)),
+    ('sc', 46.51966201911899, 18.593969035296134, 84.32983077496144, 5.579941452068447, (0.08507355108026754, -0.028054781457787493, 0.0024666215378479025)),
+    ('sc', 22.137453213000764, 0.006534640775090365, 34.809624631269884, 5.6145542387739695, (-1.5287196451999827, 1.0999014905186044, 1.5360013704311863)),
 ]
 
 def extreme_main():
