@@ -1217,12 +1217,7 @@ impl BlochSolver {
                 overdamped: r.overdamped,
             });
         }
-        modes.sort_by(|a, b| {
-            a.branch
-                .order()
-                .cmp(&b.branch.order())
-                .then(a.root.omega.re.total_cmp(&b.root.omega.re))
-        });
+        sort_modes(&mut modes);
         Ok((
             BlochPoint {
                 k: rk,
@@ -1232,6 +1227,20 @@ impl BlochSolver {
             },
             seed,
         ))
+    }
+}
+
+/// Output order: LA, TA, LO, TO, then by Re w. Modes are large (two roots with vectors), so
+/// an order that already holds (most points of a followed sweep) moves none of them.
+pub(crate) fn sort_modes(modes: &mut [Mode]) {
+    let before = |x: &Mode, y: &Mode| {
+        x.branch
+            .order()
+            .cmp(&y.branch.order())
+            .then(x.root.omega.re.total_cmp(&y.root.omega.re))
+    };
+    if !modes.is_sorted_by(|x, y| before(x, y).is_le()) {
+        modes.sort_by(before);
     }
 }
 

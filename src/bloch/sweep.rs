@@ -760,12 +760,7 @@ fn top_choices(o: &[[f64; 6]; 6], cl: &[usize; 6], cap: &[usize; 6]) -> Option<[
 
 /// Output order: LA, TA, LO, TO, then by Re w.
 fn sort_by_branch(p: &mut BlochPoint) {
-    p.modes.sort_by(|x, y| {
-        x.branch
-            .order()
-            .cmp(&y.branch.order())
-            .then(x.root.omega.re.total_cmp(&y.root.omega.re))
-    });
+    crate::bloch::solve::sort_modes(&mut p.modes);
 }
 
 /// The matching slot -> mode when every slot's strictly largest overlap is a distinct mode
