@@ -642,6 +642,9 @@ fn refine_real_clusters(q: &BlochQep, reals: &mut [(C64, CVec6)]) {
 /// m smallest singular values, each polished (kept M-orthogonal to the ones before, which stays
 /// inside one eigenspace). None unless every pair is exact and stayed at `l`.
 fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f64)>> {
+    if m == 0 || m > 6 {
+        return None; // more near roots than the space has dimensions: not one eigenspace
+    }
     let qm = qmat(q, l);
     let a = faer::Mat::<faer::c64>::from_fn(6, 6, |i, j| faer::c64::new(qm[i][j].re, qm[i][j].im));
     let svd = a.svd().ok()?;
@@ -673,6 +676,9 @@ fn null_space_modes(q: &BlochQep, l: C64, m: usize) -> Option<Vec<(C64, CVec6, f
 /// back and polished one by one, undeflated. None unless the m pairs are exact, real,
 /// pairwise independent and stayed near `l`.
 fn projected_cluster_modes(q: &BlochQep, l: f64, m: usize) -> Option<Vec<(C64, CVec6, f64)>> {
+    if m == 0 || m > 6 {
+        return None; // more near roots than the space has dimensions: not one eigenspace
+    }
     let qm = qmat(q, C64::new(l, 0.0));
     let (ev, v) = jacobi6(std::array::from_fn(|i| {
         std::array::from_fn(|j| qm[i][j].re)
@@ -1357,6 +1363,43 @@ mod tests {
                 assert!((got[i] - want[i]).norm() < 1e-15, "{got:?} vs {want:?}");
             }
         }
+    }
+
+    /// A cluster of more near-equal real roots than the space has dimensions (a random scan
+    /// at zeta and rD up to 1e3 grouped seven) is declined, not indexed out of bounds; a
+    /// genuine exact cluster is still rebuilt.
+    #[test]
+    fn cluster_rebuilds_decline_more_roots_than_dimensions() {
+        let model = Model::new(
+            Lattice::fcc(),
+            ContactLaw::nondimensional(0.05, 1.0, 1.0).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let q = BlochQep::new(&model, [0.0, 0.0, 0.4]);
+        for m in [0, 7, 12] {
+            assert!(null_space_modes(&q, C64::new(-0.01, 0.0), m).is_none());
+            assert!(projected_cluster_modes(&q, -0.01, m).is_none());
+        }
+        // the TA pair along [001] (proportional damping: its roots from the scalar quadratic)
+        let modes = proportional_path(&q, q.law.proportional_factor().unwrap());
+        let ta = modes
+            .iter()
+            .map(|m| m.slow.0)
+            .find(|&l| {
+                modes
+                    .iter()
+                    .filter(|n| cabs(n.slow.0 - l) <= 1e-12 * cabs(l))
+                    .count()
+                    == 2
+            })
+            .unwrap();
+        let pair = null_space_modes(&q, ta, 2).unwrap();
+        assert_eq!(pair.len(), 2);
+        assert!(overlap(&q, &pair[0].1, &pair[1].1) < 1e-20);
+        assert!(pair
+            .iter()
+            .all(|p| p.2 <= 1e-13 && cabs(p.0 - ta) <= 1e-12 * cabs(ta)));
     }
 
     #[test]
