@@ -7,7 +7,6 @@ use crate::bloch::branches::Branch;
 use crate::bloch::solve::{BlochPoint, BlochSolver, Seed};
 use crate::error::Result;
 use crate::model::units::khat_from_rk;
-use crate::qep::cabs;
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -339,9 +338,10 @@ fn orient_and_follow(seg: &mut [BlochPoint], q: f64) {
 /// entry is the first member of its cluster.
 fn point_clusters(p: &BlochPoint) -> [usize; 6] {
     let mut cl = [0, 1, 2, 3, 4, 5];
+    // |x - y| <= 1e-9 max(|x|, |y|), squared (no square roots: every point of a sweep)
     let close = |x: C64, y: C64| {
-        let sc = cabs(x).max(cabs(y));
-        cabs(x - y) <= 1e-9 * sc || sc == 0.0
+        let sc = x.norm_sqr().max(y.norm_sqr());
+        (x - y).norm_sqr() <= 1e-18 * sc || sc == 0.0
     };
     for a in 0..6 {
         for b in 0..a {
@@ -789,6 +789,7 @@ fn mutual_best(ov: &[[f64; 6]; 6]) -> Option<[usize; 6]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::qep::cabs;
 
     /// The pipelined sweep of a straight segment (solved in chunks of continuation runs,
     /// followed beside the next chunk's solve) labels and orders every point as following
