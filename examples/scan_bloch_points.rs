@@ -15,7 +15,7 @@
 //! to 100.
 
 use grainwave::bloch::sweep::{logspace, straight_line};
-use grainwave::bloch::BlochSolver;
+use grainwave::bloch::{BlochPoint, BlochSolver};
 use grainwave::model::{ContactLaw, Lattice, Model};
 use rayon::prelude::*;
 
@@ -57,22 +57,28 @@ fn random(seed: u64, cases: u64, max: f64) -> grainwave::Result<()> {
                 let m = lu(u(), 1e-6, 4.0) / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 let k = d.map(|v| m * v);
                 let p = solver.solve(k, None)?;
-                loose += p
-                    .all_roots()
-                    .iter()
-                    .filter(|r| r.backward_error > 1e-13)
-                    .count();
-                if !p.verified {
-                    failed.push(format!(
-                        "{name} zeta {zeta:e} rK {rk:e} rD {rd:e} Q {q:e}: R k = {k:?}"
-                    ));
-                }
+                tally(&p, &mut loose, &mut failed, || {
+                    format!("{name} zeta {zeta:e} rK {rk:e} rD {rd:e} Q {q:e}: R k = {k:?}")
+                });
             }
             Ok((50, loose, failed))
         })
         .collect::<grainwave::Result<_>>()?;
     report(&format!("random (seed {seed}, max {max})"), &results);
     Ok(())
+}
+
+/// Counts a point's roots above a backward error of 1e-13, and names it if it failed its
+/// checks.
+fn tally(p: &BlochPoint, loose: &mut usize, failed: &mut Vec<String>, name: impl Fn() -> String) {
+    *loose += p
+        .all_roots()
+        .iter()
+        .filter(|r| r.backward_error > 1e-13)
+        .count();
+    if !p.verified {
+        failed.push(name());
+    }
 }
 
 /// Prints the failing points and the counts.
@@ -152,16 +158,9 @@ fn main() -> grainwave::Result<()> {
             for k in straight_line(*dir, &khats) {
                 let p = solver.solve(k, None)?;
                 points += 1;
-                loose += p
-                    .all_roots()
-                    .iter()
-                    .filter(|r| r.backward_error > 1e-13)
-                    .count();
-                if !p.verified {
-                    failed.push(format!(
-                        "{name} zeta {zeta} rK {rk} rD {rd} Q {q} dir {dir:?}: R k = {k:?}"
-                    ));
-                }
+                tally(&p, &mut loose, &mut failed, || {
+                    format!("{name} zeta {zeta} rK {rk} rD {rd} Q {q} dir {dir:?}: R k = {k:?}")
+                });
             }
             Ok((points, loose, failed))
         })

@@ -19,6 +19,31 @@ struct Case {
     overdamped_law: bool,
 }
 
+/// A reference case's wave vector, from the exact bits of its doubles.
+fn k_of(c: &Value) -> [f64; 3] {
+    let kb: Vec<u64> = c["k_bits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    [
+        f64::from_bits(kb[0]),
+        f64::from_bits(kb[1]),
+        f64::from_bits(kb[2]),
+    ]
+}
+
+/// A reference case's twelve roots w.
+fn roots_of(c: &Value) -> Vec<C64> {
+    c["roots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| C64::new(r[0].as_f64().unwrap(), r[1].as_f64().unwrap()))
+        .collect()
+}
+
 fn cases() -> Vec<Case> {
     let text = include_str!("reference/bloch_roots.json");
     let doc: Value = serde_json::from_str(text).unwrap();
@@ -28,17 +53,7 @@ fn cases() -> Vec<Case> {
         .iter()
         .map(|c| {
             let lat: LatticeKind = c["lattice"].as_str().unwrap().parse().unwrap();
-            let kb: Vec<u64> = c["k_bits"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_u64().unwrap())
-                .collect();
-            let k = [
-                f64::from_bits(kb[0]),
-                f64::from_bits(kb[1]),
-                f64::from_bits(kb[2]),
-            ];
+            let k = k_of(c);
             let zeta = f64::from_bits(c["zeta_bits"].as_u64().unwrap());
             let law = ContactLaw::nondimensional(
                 zeta,
@@ -48,12 +63,7 @@ fn cases() -> Vec<Case> {
             .unwrap();
             let model =
                 Model::new(Lattice::new(lat).unwrap(), law, c["q"].as_f64().unwrap()).unwrap();
-            let roots = c["roots"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| C64::new(r[0].as_f64().unwrap(), r[1].as_f64().unwrap()))
-                .collect();
+            let roots = roots_of(c);
             let law_name = c["law"].as_str().unwrap().to_string();
             Case {
                 name: format!(
@@ -368,26 +378,11 @@ fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
     let mut flagged = Vec::new();
     for c in cases {
         let lat: LatticeKind = c["lattice"].as_str().unwrap().parse().unwrap();
-        let kb: Vec<u64> = c["k_bits"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap())
-            .collect();
-        let k = [
-            f64::from_bits(kb[0]),
-            f64::from_bits(kb[1]),
-            f64::from_bits(kb[2]),
-        ];
+        let k = k_of(c);
         let num = |f: &str| c[f].as_f64().unwrap();
         let law = ContactLaw::nondimensional(num("zeta"), num("rk"), num("rd")).unwrap();
         let model = Model::new(Lattice::new(lat).unwrap(), law, num("q")).unwrap();
-        let want: Vec<C64> = c["roots"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|r| C64::new(r[0].as_f64().unwrap(), r[1].as_f64().unwrap()))
-            .collect();
+        let want = roots_of(c);
         let p = BlochSolver::new(model).unwrap().solve(k, None).unwrap();
         let name = format!(
             "{} zeta {} rK {} rD {} Q {} k {k:?}",
