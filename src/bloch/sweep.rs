@@ -103,7 +103,7 @@ impl BlochSolver {
         Ok(Sweep { points: out })
     }
 
-    /// One straight segment: solved in chunks of `PIPELINE_CHUNK` points from its end nearer
+    /// One straight segment: solved in chunks ([`pipeline_chunks`]) from its end nearer
     /// Gamma, each chunk's branch following run beside the next chunk's solve (the
     /// following is sequential: on two threads it was 0.8-0.9 us of each point's 1.7 us
     /// with proportional damping). The labels are those of [`follow_branches`] on the
@@ -158,9 +158,7 @@ impl BlochSolver {
         }
         Ok(out)
     }
-}
 
-impl BlochSolver {
     /// Solves the points `at(j)` of each run in parallel over the runs; inside a run in order,
     /// each point started from the one or two before it (continuation). Returns the points in
     /// the order of the runs.
