@@ -267,7 +267,7 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
             path.push(std::array::from_fn(|c| w[0][c] + t * (w[1][c] - w[0][c])));
         }
     }
-    // (name, lattice, zeta, rK, rD, wave vectors R k)
+    // (name, lattice, zeta, rK, rD, wave vectors R k); Q = 0.4 unless the name says
     type SweepCase = (&'static str, Lattice, f64, f64, f64, Vec<[f64; 3]>);
     let cases: Vec<SweepCase> = vec![
         (
@@ -326,10 +326,27 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
             0.5,
             path,
         ),
+        // the rotations' decay roots, 2e-7 beside roots of 2: normwise at the rounding floor
+        // from an extrapolated start while 1e-6 off (found by a random scan)
+        (
+            "FCC rK 0, zeta 4.4e-6, rD 0.0114, Q 5.62",
+            Lattice::fcc(),
+            4.3947738170583504e-6,
+            0.0,
+            1.1398711466627e-2,
+            line(
+                [-0.6941379811877868, 0.07118813095983188, 0.8247204205112328],
+                log(0.3, 0.7, 2000),
+            ),
+        ),
     ];
     for (name, lat, zeta, rk, rd, ks) in cases {
-        let model =
-            Model::new(lat, ContactLaw::nondimensional(zeta, rk, rd).unwrap(), 0.4).unwrap();
+        let q = if name.ends_with("Q 5.62") {
+            5.619285388399079
+        } else {
+            0.4
+        };
+        let model = Model::new(lat, ContactLaw::nondimensional(zeta, rk, rd).unwrap(), q).unwrap();
         let solver = BlochSolver::new(model).unwrap();
         let sweep = solver.sweep(&ks, None).unwrap();
         assert_eq!(sweep.points.len(), ks.len());

@@ -336,9 +336,10 @@ pub(crate) struct Seed {
     modes: [RawMode; 6],
 }
 
-/// Iterations a continued mode may take before its point is solved afresh: a neighbour's
-/// mode converges in one or two, a start that took more has likely met another branch.
-const CONTINUE_ITER: usize = 5;
+/// Iterations a continued mode may take before its point is solved afresh, as many as the
+/// general path's: a neighbour's mode usually converges in one step, and a cap of 5 cut
+/// off the few that converge slowly at a residual of 6.5e-14, with the root 2e-10 off.
+const CONTINUE_ITER: usize = 12;
 
 /// The general path started from the neighbouring point's modes instead of the undamped ones,
 /// as the continuation along a sweep: each mode's vector, extrapolated linearly from

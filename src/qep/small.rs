@@ -556,7 +556,18 @@ pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
 /// [`residual`] and the product D x it forms on the way (the next inverse-iteration step's
 /// right-hand side Q'(l) x = (2 l M + D) x needs it again).
 fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
-    let (r, dx) = if x.iter().all(|v| v.im == 0.0) {
+    let (res, _, dx) = residuals_and_dx(q, l, x);
+    (res, dx)
+}
+
+/// [`residual`], the same residual against the sizes of this vector's own terms,
+/// ||Q(l) x|| / (|l|^2 ||M x|| + |l| ||D x|| + ||K x||), and D x. The second is the one that
+/// says a tiny root is accurate: against the matrix norms, a root of 2e-7 (the decay of a
+/// rotation with no stiffness and little damping) reached the rounding floor while still
+/// 1e-6 off, since ||K|| swamps every term that involves it.
+fn residuals_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, f64, CVec6) {
+    let norm = |v: &CVec6| v.iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
+    let (r, dx, nkx) = if x.iter().all(|v| v.im == 0.0) {
         // real vectors (undamped and proportional modes): real products, half the work
         let xr: [f64; 6] = x.map(|v| v.re);
         let (mut kx, mut dx) = ([0.0; 6], [0.0; 6]);
@@ -568,7 +579,8 @@ fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
         }
         let l2 = l * l;
         let r: CVec6 = std::array::from_fn(|i| l2 * (xr[i] * q.m[i]) + l * dx[i] + kx[i]);
-        (r, dx.map(|v| C64::new(v, 0.0)))
+        let nkx = kx.iter().map(|v| v * v).sum::<f64>().sqrt();
+        (r, dx.map(|v| C64::new(v, 0.0)), nkx)
     } else {
         let kx = matvec(&q.stiffness, x);
         let dx = matvec(&q.damping, x);
@@ -576,13 +588,22 @@ fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
         for i in 0..6 {
             r[i] = l * l * (x[i] * q.m[i]) + l * dx[i] + kx[i];
         }
-        (r, dx)
+        (r, dx, norm(&kx))
     };
-    let nr: f64 = r.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
-    let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let nr = norm(&r);
+    let nx = norm(x);
+    let nmx = (0..6)
+        .map(|i| q.m[i] * q.m[i] * x[i].norm_sqr())
+        .sum::<f64>()
+        .sqrt();
     let [nm, nd, nk] = q.norms;
-    let denom = (l.norm_sqr() * nm + l.norm_sqr().sqrt() * nd + nk) * nx;
-    (if denom == 0.0 { 0.0 } else { nr / denom }, dx)
+    let al = l.norm_sqr().sqrt();
+    let ratio = |d: f64| if d == 0.0 { 0.0 } else { nr / d };
+    (
+        ratio((al * al * nm + al * nd + nk) * nx),
+        ratio(al * al * nmx + al * norm(&dx) + nkx),
+        dx,
+    )
 }
 
 /// Outcome of Rayleigh functional iteration.
@@ -639,9 +660,11 @@ pub fn polish_against(
     m_orthogonalize(q, &mut x, against);
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
-    let (mut res, mut dx) = residual_and_dx(q, l, &x);
-    // an exact eigenpair (free modes, exactly singular Q) needs no refinement
-    if res <= 2.0 * f64::EPSILON {
+    let (mut res, local, mut dx) = residuals_and_dx(q, l, &x);
+    // an exact eigenpair (free modes, exactly singular Q, a start from a close neighbour)
+    // needs no refinement; judged against its own terms, so that a tiny root is not taken
+    // before it is accurate
+    if local <= 2.0 * f64::EPSILON {
         return Polished {
             lambda: l,
             x,
