@@ -23,7 +23,8 @@ use crate::model::lattice::norm3;
 use crate::model::Model;
 use crate::qep::cabs;
 use crate::qep::small::{
-    functional_roots, jacobi6, normalize, polish, polish_against, qmat, residual, CVec6,
+    functional_roots, jacobi6, normalize, polish, polish_against, polish_from_near, qmat, residual,
+    CVec6,
 };
 use crate::qep::{linearize::companion_eig, omega_from_lambda};
 use num_complex::Complex64 as C64;
@@ -369,7 +370,7 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
     let starts: [CVec6; 6] = std::array::from_fn(|i| start(i, |m| &m.slow));
     let mut modes = Vec::with_capacity(6);
     for (i, m) in near.modes.iter().enumerate() {
-        let p = polish(q, m.slow.0, &starts[i], CONTINUE_ITER);
+        let p = polish_from_near(q, m.slow.0, &starts[i], CONTINUE_ITER);
         let converged = p.residual <= GENERAL_RESIDUAL; // false for NaN
         if !converged {
             return None;
@@ -380,7 +381,7 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
         }
         // an overdamped mode's two real roots have vectors of their own: each is continued
         // from its own (the other root of one vector's functional is no root)
-        let f = polish(q, m.fast.0, &start(i, |m| &m.fast), CONTINUE_ITER);
+        let f = polish_from_near(q, m.fast.0, &start(i, |m| &m.fast), CONTINUE_ITER);
         if !(f.residual <= GENERAL_RESIDUAL && f.lambda.im == 0.0) {
             return None;
         }

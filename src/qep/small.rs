@@ -561,10 +561,7 @@ fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
 }
 
 /// [`residual`], the same residual against the sizes of this vector's own terms,
-/// ||Q(l) x|| / (|l|^2 ||M x|| + |l| ||D x|| + ||K x||), and D x. The second is the one that
-/// says a tiny root is accurate: against the matrix norms, a root of 2e-7 (the decay of a
-/// rotation with no stiffness and little damping) reached the rounding floor while still
-/// 1e-6 off, since ||K|| swamps every term that involves it.
+/// ||Q(l) x|| / (|l|^2 ||M x|| + |l| ||D x|| + ||K x||) (see [`polish_from_near`]), and D x.
 fn residuals_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, f64, CVec6) {
     let norm = |v: &CVec6| v.iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
     let (r, dx, nkx) = if x.iter().all(|v| v.im == 0.0) {
@@ -626,6 +623,19 @@ pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
     polish_against(q, l0, x0, &[], max_iter)
 }
 
+/// [`polish`] from a start that may already be close to the eigenpair (a neighbouring
+/// k-point's mode, extrapolated): the start is taken untouched only where its residual is at
+/// the rounding floor against its own terms, that is ||Q(l) x|| <= 2 eps times
+/// |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
+/// beside roots of 2 (a rotation with no stiffness and little damping) reached the floor
+/// from such a start while still 1e-6 off, since ||K|| swamps every term of its residual.
+/// The modal starts of the general path keep the normwise test of [`polish_against`]: on
+/// BCC at rK = 0 a zero root's start (1e-23, exact normwise but not against its own terms)
+/// iterated under the stricter test onto another root, and the point failed its checks.
+pub fn polish_from_near(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
+    polish_with(q, l0, x0, &[], max_iter, true)
+}
+
 /// M-orthogonalises x against the (M-orthonormal) vectors `against`, twice for stability.
 pub fn m_orthogonalize(q: &BlochQep, x: &mut CVec6, against: &[CVec6]) {
     for _ in 0..2 {
@@ -656,15 +666,26 @@ pub fn polish_against(
     against: &[CVec6],
     max_iter: usize,
 ) -> Polished {
+    polish_with(q, l0, x0, against, max_iter, false)
+}
+
+/// The iteration of [`polish_against`]; `near` chooses the start test of
+/// [`polish_from_near`].
+fn polish_with(
+    q: &BlochQep,
+    l0: C64,
+    x0: &CVec6,
+    against: &[CVec6],
+    max_iter: usize,
+    near: bool,
+) -> Polished {
     let mut x = *x0;
     m_orthogonalize(q, &mut x, against);
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
     let (mut res, local, mut dx) = residuals_and_dx(q, l, &x);
-    // an exact eigenpair (free modes, exactly singular Q, a start from a close neighbour)
-    // needs no refinement; judged against its own terms, so that a tiny root is not taken
-    // before it is accurate
-    if local <= 2.0 * f64::EPSILON {
+    // an exact eigenpair (free modes, exactly singular Q) needs no refinement
+    if (if near { local } else { res }) <= 2.0 * f64::EPSILON {
         return Polished {
             lambda: l,
             x,
