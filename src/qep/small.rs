@@ -617,6 +617,11 @@ pub struct Polished {
 /// problem within a few ulps of this one, so another inverse-iteration step cannot improve it.
 pub const RESIDUAL_FLOOR: f64 = 2.0 * f64::EPSILON;
 
+/// The start test that [`polish_from_near`] adds to the normwise one: the residual against
+/// the pair's own terms, whose rounding alone is a few eps (2 eps rejected most exact starts
+/// and cost a solve each); a start that passes has its root to about 1e-14 relative.
+const NEAR_FLOOR: f64 = 32.0 * f64::EPSILON;
+
 /// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
 /// Converges quadratically near a simple root; stops at working accuracy.
 pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
@@ -625,8 +630,8 @@ pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
 
 /// [`polish`] from a start that may already be close to the eigenpair (a neighbouring
 /// k-point's mode, extrapolated): the start is taken untouched only where its residual is at
-/// the rounding floor against its own terms, that is ||Q(l) x|| <= 2 eps times
-/// |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
+/// the rounding floor both normwise and against its own terms, that is also
+/// ||Q(l) x|| <= [`NEAR_FLOOR`] times |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
 /// beside roots of 2 (a rotation with no stiffness and little damping) reached the floor
 /// from such a start while still 1e-6 off, since ||K|| swamps every term of its residual.
 /// The modal starts of the general path keep the normwise test of [`polish_against`]: on
@@ -685,7 +690,8 @@ fn polish_with(
     let mut l = functional_roots(q, &x, l0).0;
     let (mut res, local, mut dx) = residuals_and_dx(q, l, &x);
     // an exact eigenpair (free modes, exactly singular Q) needs no refinement
-    if (if near { local } else { res }) <= 2.0 * f64::EPSILON {
+    let exact = res <= 2.0 * f64::EPSILON && (!near || local <= NEAR_FLOOR);
+    if exact {
         return Polished {
             lambda: l,
             x,
