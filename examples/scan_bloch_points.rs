@@ -13,10 +13,19 @@
 //! (0 for a tenth), rK and rD log-uniform in [1e-3, MAX] (0 for 15 % each), Q in
 //! [0.05, 20]; 50 random wave vectors each, |R k| log-uniform in [1e-6, 4]. MAX defaults
 //! to 100.
+//!
+//!     cargo run --release --example scan_bloch_points sweeps SEED [MAX]
+//!
+//! sweeps: 600 random laws as above, each a sweep of 50, 300 or 2,000 points along a random
+//! direction (log spaced, or linear from k = 0); every continued point against the same
+//! point solved alone (nearest-root matching; zeros below 1e-12 and roots coalescing at
+//! critical damping left out). Prints how many differ by more than 1e-12 relative and the
+//! worst.
 
-use grainwave::bloch::sweep::{logspace, straight_line};
-use grainwave::bloch::{BlochPoint, BlochSolver};
+use grainwave::bloch::sweep::{linspace, logspace, straight_line};
+use grainwave::bloch::{BlochPoint, BlochSolver, SolvePath};
 use grainwave::model::{ContactLaw, Lattice, Model};
+use num_complex::Complex64 as C64;
 use rayon::prelude::*;
 
 /// A fixed pseudo-random sequence in [0, 1) (64-bit LCG): reproducible scans.
@@ -81,6 +90,104 @@ fn tally(p: &BlochPoint, loose: &mut usize, failed: &mut Vec<String>, name: impl
     }
 }
 
+/// Worst relative difference of `got` from `want` after matching each root of `want`
+/// (largest first) to its nearest unused root of `got`; zeros (|w| < 1e-12) and roots that
+/// coalesce near the imaginary axis (sqrt(eps)-conditioned) are left out.
+fn worst_difference(got: &[C64], want: &[C64]) -> f64 {
+    let mut used = vec![false; got.len()];
+    let mut order: Vec<usize> = (0..want.len()).collect();
+    order.sort_by(|&a, &b| want[b].norm().total_cmp(&want[a].norm()));
+    let mut worst = 0.0f64;
+    for &i in &order {
+        let t = want[i];
+        let Some((j, _)) = got
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| !used[*j])
+            .min_by(|a, b| (a.1 - t).norm().total_cmp(&(b.1 - t).norm()))
+        else {
+            return f64::INFINITY;
+        };
+        used[j] = true;
+        let coalescing = t.re.abs() <= 1e-4 * t.norm()
+            && want
+                .iter()
+                .enumerate()
+                .any(|(o, v)| o != i && (v - t).norm() <= 1e-4 * t.norm());
+        if t.norm() >= 1e-12 && !coalescing {
+            worst = worst.max((got[j] - t).norm() / t.norm());
+        }
+    }
+    worst
+}
+
+/// The sweeps scan: continued points against the same points solved alone.
+fn sweeps(seed: u64, max: f64) -> grainwave::Result<()> {
+    let lu = |u: f64, a: f64, b: f64| (a.ln() + u * (b.ln() - a.ln())).exp();
+    let results: Vec<(usize, usize, f64, String)> = (0..600u64)
+        .into_par_iter()
+        .map(|c| {
+            let mut u = uniform(seed.wrapping_mul(7919).wrapping_add(c));
+            let (name, lattice) = [
+                ("fcc", Lattice::fcc()),
+                ("bcc", Lattice::bcc()),
+                ("sc", Lattice::sc()),
+            ][(u() * 3.0) as usize % 3]
+                .clone();
+            let zeta = if u() < 0.1 { 0.0 } else { lu(u(), 1e-9, max) };
+            let rk = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+            let rd = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+            let q = lu(u(), 0.05, 20.0);
+            let law = ContactLaw::nondimensional(zeta, rk, rd)?;
+            let solver = BlochSolver::new(Model::new(lattice, law, q)?)?;
+            let dir = [u() - 0.5, u() - 0.5, u() - 0.5];
+            let n = [50, 300, 2000][(u() * 3.0) as usize % 3];
+            let khats = if u() < 0.5 {
+                logspace(lu(u(), 1e-5, 0.1), lu(u(), 0.2, 2.0), n)
+            } else {
+                linspace(0.0, lu(u(), 0.1, 2.0), n)
+            };
+            let ks = straight_line(dir, &khats);
+            let sweep = solver.sweep(&ks, None)?;
+            let (mut continued, mut differ, mut worst, mut first) = (0, 0, 0.0f64, String::new());
+            for (sp, &k) in sweep.points.iter().zip(&ks) {
+                if sp.point.path != SolvePath::Continued {
+                    continue;
+                }
+                continued += 1;
+                let alone = solver.solve(k, None)?;
+                if !alone.verified {
+                    continue;
+                }
+                let roots = |p: &BlochPoint| -> Vec<C64> {
+                    p.all_roots().iter().map(|r| r.omega).collect()
+                };
+                let e = worst_difference(&roots(&sp.point), &roots(&alone));
+                worst = worst.max(e);
+                if e > 1e-12 {
+                    differ += 1;
+                    if first.is_empty() {
+                        first = format!(
+                            "{name} zeta {zeta:e} rK {rk:e} rD {rd:e} Q {q:e}: R k = {k:?}, {e:.1e}"
+                        );
+                    }
+                }
+            }
+            Ok((continued, differ, worst, first))
+        })
+        .collect::<grainwave::Result<_>>()?;
+    for r in results.iter().filter(|r| r.1 > 0).take(10) {
+        println!("differs: {}", r.3);
+    }
+    let continued: usize = results.iter().map(|r| r.0).sum();
+    let differ: usize = results.iter().map(|r| r.1).sum();
+    let worst = results.iter().map(|r| r.2).fold(0.0, f64::max);
+    println!(
+        "sweeps (seed {seed}, max {max}): {continued} continued points, {differ} differ from the point solved alone by more than 1e-12, worst {worst:.1e}"
+    );
+    Ok(())
+}
+
 /// Prints the failing points and the counts.
 fn report(grid: &str, results: &[(usize, usize, Vec<String>)]) {
     let points: usize = results.iter().map(|r| r.0).sum();
@@ -98,9 +205,12 @@ fn report(grid: &str, results: &[(usize, usize, Vec<String>)]) {
 fn main() -> grainwave::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let grid = args.get(1).cloned().unwrap_or_else(|| "wide".into());
+    let arg = |i: usize, d: f64| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
     if grid == "random" {
-        let arg = |i: usize, d: f64| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
         return random(arg(2, 1.0) as u64, arg(3, 4000.0) as u64, arg(4, 100.0));
+    }
+    if grid == "sweeps" {
+        return sweeps(arg(2, 1.0) as u64, arg(3, 100.0));
     }
     type Grid = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<[f64; 3]>, usize);
     let (zetas, ratios, qs, dirs, n): Grid = match grid.as_str() {
@@ -125,7 +235,7 @@ fn main() -> grainwave::Result<()> {
             60,
         ),
         other => {
-            eprintln!("error: unknown grid '{other}' (wide, extreme or random)");
+            eprintln!("error: unknown grid '{other}' (wide, extreme, random or sweeps)");
             std::process::exit(2);
         }
     };
