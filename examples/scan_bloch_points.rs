@@ -41,25 +41,44 @@ fn uniform(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
+/// Log-uniform in [a, b] from a uniform u in [0, 1).
+fn lu(u: f64, a: f64, b: f64) -> f64 {
+    (a.ln() + u * (b.ln() - a.ln())).exp()
+}
+
+/// A random lattice and law (see the module doc): its name, zeta, rK, rD, Q and solver.
+fn random_law(
+    u: &mut impl FnMut() -> f64,
+    max: f64,
+) -> grainwave::Result<(&'static str, f64, f64, f64, f64, BlochSolver)> {
+    let (name, lattice) = [
+        ("fcc", Lattice::fcc()),
+        ("bcc", Lattice::bcc()),
+        ("sc", Lattice::sc()),
+    ][(u() * 3.0) as usize % 3]
+        .clone();
+    let zeta = if u() < 0.1 { 0.0 } else { lu(u(), 1e-9, max) };
+    let rk = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+    let rd = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
+    let q = lu(u(), 0.05, 20.0);
+    let law = ContactLaw::nondimensional(zeta, rk, rd)?;
+    Ok((
+        name,
+        zeta,
+        rk,
+        rd,
+        q,
+        BlochSolver::new(Model::new(lattice, law, q)?)?,
+    ))
+}
+
 /// The random scan: each failing point with its parameters, and the counts.
 fn random(seed: u64, cases: u64, max: f64) -> grainwave::Result<()> {
-    let lu = |u: f64, a: f64, b: f64| (a.ln() + u * (b.ln() - a.ln())).exp();
     let results: Vec<(usize, usize, Vec<String>)> = (0..cases)
         .into_par_iter()
         .map(|c| {
             let mut u = uniform(seed.wrapping_mul(1_000_003).wrapping_add(c));
-            let (name, lattice) = [
-                ("fcc", Lattice::fcc()),
-                ("bcc", Lattice::bcc()),
-                ("sc", Lattice::sc()),
-            ][(u() * 3.0) as usize % 3]
-                .clone();
-            let zeta = if u() < 0.1 { 0.0 } else { lu(u(), 1e-9, max) };
-            let rk = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
-            let rd = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
-            let q = lu(u(), 0.05, 20.0);
-            let law = ContactLaw::nondimensional(zeta, rk, rd)?;
-            let solver = BlochSolver::new(Model::new(lattice, law, q)?)?;
+            let (name, zeta, rk, rd, q, solver) = random_law(&mut u, max)?;
             let (mut loose, mut failed) = (0, Vec::new());
             for _ in 0..50 {
                 let d = [u() - 0.5, u() - 0.5, u() - 0.5];
@@ -123,23 +142,11 @@ fn worst_difference(got: &[C64], want: &[C64]) -> f64 {
 
 /// The sweeps scan: continued points against the same points solved alone.
 fn sweeps(seed: u64, max: f64) -> grainwave::Result<()> {
-    let lu = |u: f64, a: f64, b: f64| (a.ln() + u * (b.ln() - a.ln())).exp();
     let results: Vec<(usize, usize, f64, String)> = (0..600u64)
         .into_par_iter()
         .map(|c| {
             let mut u = uniform(seed.wrapping_mul(7919).wrapping_add(c));
-            let (name, lattice) = [
-                ("fcc", Lattice::fcc()),
-                ("bcc", Lattice::bcc()),
-                ("sc", Lattice::sc()),
-            ][(u() * 3.0) as usize % 3]
-                .clone();
-            let zeta = if u() < 0.1 { 0.0 } else { lu(u(), 1e-9, max) };
-            let rk = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
-            let rd = if u() < 0.15 { 0.0 } else { lu(u(), 1e-3, max) };
-            let q = lu(u(), 0.05, 20.0);
-            let law = ContactLaw::nondimensional(zeta, rk, rd)?;
-            let solver = BlochSolver::new(Model::new(lattice, law, q)?)?;
+            let (name, zeta, rk, rd, q, solver) = random_law(&mut u, max)?;
             let dir = [u() - 0.5, u() - 0.5, u() - 0.5];
             let n = [50, 300, 2000][(u() * 3.0) as usize % 3];
             let khats = if u() < 0.5 {

@@ -631,7 +631,7 @@ pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
 /// [`polish`] from a start that may already be close to the eigenpair (a neighbouring
 /// k-point's mode, extrapolated): the start is taken untouched only where its residual is at
 /// the rounding floor both normwise and against its own terms, that is also
-/// ||Q(l) x|| <= [`NEAR_FLOOR`] times |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
+/// ||Q(l) x|| <= 32 eps times |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
 /// beside roots of 2 (a rotation with no stiffness and little damping) reached the floor
 /// from such a start while still 1e-6 off, since ||K|| swamps every term of its residual.
 /// The modal starts of the general path keep the normwise test of [`polish_against`]: on
