@@ -18,10 +18,11 @@
 //!
 //! sweeps: 600 random laws as above, each a sweep of 50, 300 or 2,000 points along a random
 //! direction (log spaced, or linear from k = 0); every continued point against the same
-//! point solved alone (nearest-root matching; zeros below 1e-12 and roots coalescing at
-//! critical damping left out). Prints how many differ by more than 1e-12 relative and the
+//! point solved alone (`root_errors`: nearest-root matching, zeros below 1e-12 and roots
+//! coalescing at critical damping left out). Prints how many differ by more than 1e-12 relative and the
 //! worst.
 
+use grainwave::analysis::tradeoff::root_errors;
 use grainwave::bloch::sweep::{linspace, logspace, straight_line};
 use grainwave::bloch::{BlochPoint, BlochSolver, SolvePath};
 use grainwave::model::{ContactLaw, Lattice, Model};
@@ -109,37 +110,6 @@ fn tally(p: &BlochPoint, loose: &mut usize, failed: &mut Vec<String>, name: impl
     }
 }
 
-/// Worst relative difference of `got` from `want` after matching each root of `want`
-/// (largest first) to its nearest unused root of `got`; zeros (|w| < 1e-12) and roots that
-/// coalesce near the imaginary axis (sqrt(eps)-conditioned) are left out.
-fn worst_difference(got: &[C64], want: &[C64]) -> f64 {
-    let mut used = vec![false; got.len()];
-    let mut order: Vec<usize> = (0..want.len()).collect();
-    order.sort_by(|&a, &b| want[b].norm().total_cmp(&want[a].norm()));
-    let mut worst = 0.0f64;
-    for &i in &order {
-        let t = want[i];
-        let Some((j, _)) = got
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| !used[*j])
-            .min_by(|a, b| (a.1 - t).norm().total_cmp(&(b.1 - t).norm()))
-        else {
-            return f64::INFINITY;
-        };
-        used[j] = true;
-        let coalescing = t.re.abs() <= 1e-4 * t.norm()
-            && want
-                .iter()
-                .enumerate()
-                .any(|(o, v)| o != i && (v - t).norm() <= 1e-4 * t.norm());
-        if t.norm() >= 1e-12 && !coalescing {
-            worst = worst.max((got[j] - t).norm() / t.norm());
-        }
-    }
-    worst
-}
-
 /// The sweeps scan: continued points against the same points solved alone.
 fn sweeps(seed: u64, max: f64) -> grainwave::Result<()> {
     let results: Vec<(usize, usize, f64, String)> = (0..600u64)
@@ -169,7 +139,7 @@ fn sweeps(seed: u64, max: f64) -> grainwave::Result<()> {
                 let roots = |p: &BlochPoint| -> Vec<C64> {
                     p.all_roots().iter().map(|r| r.omega).collect()
                 };
-                let e = worst_difference(&roots(&sp.point), &roots(&alone));
+                let e = root_errors(&roots(&sp.point), &roots(&alone)).plain;
                 worst = worst.max(e);
                 if e > 1e-12 {
                     differ += 1;
