@@ -1340,9 +1340,8 @@ mod tests {
     use crate::bloch::matrices::hermitian_matrices;
     use crate::model::{ContactLaw, Lattice};
 
-    /// The reported backward error (real form, cached norms) is the backward error on the
-    /// original Hermitian Kbar, Dbar of eq. 4-5: checked on perturbed pairs, where it is far
-    /// above rounding and the two evaluations must agree to rounding.
+    /// The partner vector built from the reported root's vector is the normalised original
+    /// vector of the conjugate real-form root.
     #[test]
     fn partner_vector_is_the_normalised_conjugate_partner() {
         let x: CVec6 = [
@@ -1404,6 +1403,9 @@ mod tests {
             .all(|p| p.2 <= 1e-13 && cabs(p.0 - ta) <= 1e-12 * cabs(ta)));
     }
 
+    /// The reported backward error (real form, cached norms) is the backward error on the
+    /// original Hermitian Kbar, Dbar of eq. 4-5: checked on perturbed pairs, where it is far
+    /// above rounding and the two evaluations must agree to rounding.
     #[test]
     fn real_form_backward_error_is_the_hermitian_one() {
         let model = Model::new(
