@@ -388,10 +388,32 @@ fn continued_sweeps_hold_the_roots_of_points_solved_alone() {
 /// reference roots.
 #[test]
 fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
-    let text = include_str!("reference/bloch_extreme_roots.json");
+    let flagged = solved_alone_against(include_str!("reference/bloch_extreme_roots.json"), 67);
+    assert!(flagged.is_empty(), "flagged: {flagged:?}");
+}
+
+/// Points solved alone whose small roots (1e-12 to 1e-4 of the spectrum) came out wrong
+/// before session 18, against the 60-digit reference (`bloch_mpmath.py --alone`), found by
+/// random scans against that reference. Seven at small k (R k ~ 1e-6), where the undamped
+/// start was taken untouched because its residual was at the rounding floor normwise, with
+/// roots up to 4e-8 off (||K|| swamps the residual of a small root); one whose iteration
+/// stopped at its step limit half-way through its quadratic convergence, 9e-12 off with a
+/// residual of 6.7e-15 (FCC, zeta 68); one with free rotations (BCC, rK 0, zeta 4e-9), whose
+/// stiffness form was eps^2 instead of 0, which moved its decay roots of 5e-11 by 1e-12
+/// relative; and one whose root of 8e-8 beside dashpots of 1e4 jitters by 1e-15 relative
+/// when iterated (a convergence test against its own terms never passed there).
+#[test]
+fn small_roots_solved_alone_hold_the_reference_roots() {
+    let flagged = solved_alone_against(include_str!("reference/bloch_alone_roots.json"), 10);
+    assert!(flagged.is_empty(), "flagged: {flagged:?}");
+}
+
+/// Solves each case of a reference file alone (`--k`) and compares every root with the
+/// issue's targets; returns the cases that failed their completeness checks.
+fn solved_alone_against(text: &str, count: usize) -> Vec<String> {
     let doc: Value = serde_json::from_str(text).unwrap();
     let cases = doc["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 67);
+    assert_eq!(cases.len(), count);
     let mut flagged = Vec::new();
     for c in cases {
         let lat: LatticeKind = c["lattice"].as_str().unwrap().parse().unwrap();
@@ -416,5 +438,5 @@ fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
         let got: Vec<C64> = p.all_roots().iter().map(|r| r.omega).collect();
         compare(&got, &want, false).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
-    assert!(flagged.is_empty(), "flagged: {flagged:?}");
+    flagged
 }

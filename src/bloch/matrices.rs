@@ -148,6 +148,12 @@ impl BlochQep {
     }
 
     /// |n . G x|^2 and |G x - n (n . G x)|^2 for one pair.
+    ///
+    /// n . G x = s n . u exactly (the rotation's part, c n . (n x theta), is zero), so taken
+    /// without the rotation: evaluated, that part is rounding noise of eps |theta|, which gave
+    /// a rotation with no tangential stiffness (rK = 0) a stiffness form of kn eps^2 instead
+    /// of 0. Its decay root of 5e-11 moved by that over the damping form, 1e-12 relative
+    /// (BCC, zeta 4e-9, rD 2.8e-3), and its zero root became 5e-23.
     #[inline]
     fn pair_parts(p: &PairTerm, x: &[C64; 6]) -> (f64, f64) {
         let n = p.n;
@@ -162,7 +168,7 @@ impl BlochQep {
             x[1] * p.s - nxt[1] * p.c,
             x[2] * p.s - nxt[2] * p.c,
         ];
-        let gn = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
+        let gn = (x[0] * n[0] + x[1] * n[1] + x[2] * n[2]) * p.s;
         let mut tang = 0.0;
         for i in 0..3 {
             tang += (g[i] - gn * n[i]).norm_sqr();
@@ -361,5 +367,38 @@ mod tests {
         };
         assert!((q.stiffness_form(&x) - direct(&q.stiffness)).abs() < 1e-14);
         assert!((q.damping_form(&x) - direct(&q.damping)).abs() < 1e-14);
+    }
+
+    /// Without tangential stiffness (rK = 0) a rotation stores no energy: its stiffness form
+    /// is exactly 0, as in the matrix (whose rotation block is kt c^2 (I - n n^T)), and its
+    /// damping form is the matrix one to rounding. Evaluated through n . (n x theta), the
+    /// form was kn eps^2, which moved the rotations' decay roots by 1e-12 relative.
+    #[test]
+    fn rotation_without_tangential_stiffness_has_zero_stiffness_form() {
+        let law = ContactLaw::nondimensional(4.07e-9, 0.0, 2.8e-3).unwrap();
+        for lattice in [Lattice::fcc(), Lattice::bcc(), Lattice::sc()] {
+            let m = Model::new(lattice, law, 4.71).unwrap();
+            let q = BlochQep::new(&m, [0.00755, 0.0276, 0.0190]);
+            let x = [
+                C64::new(0.0, 0.0),
+                C64::new(0.0, 0.0),
+                C64::new(0.0, 0.0),
+                C64::new(-0.0975603221996584, 0.0),
+                C64::new(0.7198642052302068, 0.1),
+                C64::new(-0.6872244972063944, -0.3),
+            ];
+            assert_eq!(q.stiffness_form(&x), 0.0);
+            let mut direct = 0.0;
+            for i in 3..6 {
+                for j in 3..6 {
+                    direct += (x[i].conj() * q.damping[i][j] * x[j]).re;
+                }
+            }
+            let form = q.damping_form(&x);
+            assert!(
+                (form - direct).abs() <= 4.0 * f64::EPSILON * direct,
+                "{form} vs {direct}"
+            );
+        }
     }
 }

@@ -23,8 +23,8 @@ use crate::model::lattice::norm3;
 use crate::model::Model;
 use crate::qep::cabs;
 use crate::qep::small::{
-    functional_roots, jacobi6, normalize, polish, polish_against, polish_from_near, qmat, residual,
-    CVec6,
+    functional_roots, jacobi6, normalize, polish, polish_against, polish_from_near, polish_modal,
+    qmat, residual, CVec6,
 };
 use crate::qep::{linearize::companion_eig, omega_from_lambda};
 use num_complex::Complex64 as C64;
@@ -190,7 +190,7 @@ fn mode_from_root(q: &BlochQep, l: C64, x: CVec6, res: f64) -> RawMode {
         Some(polish(q, other, &x, 12))
     };
     let (l2, x2) = match p2 {
-        Some(p) if p.lambda.im == 0.0 => (p.lambda, p.x),
+        Some(p) if p.lambda.im == 0.0 && p.converged => (p.lambda, p.x),
         _ => (other, x),
     };
     let (slow, fast) = if cabs(l) <= cabs(l2) {
@@ -311,23 +311,26 @@ fn damping_adapted(q: &BlochQep, mu: &[f64; 6], xs: &mut [CVec6; 6]) {
     }
 }
 
-fn general_path(q: &BlochQep) -> Vec<RawMode> {
+/// None where a mode's iteration did not converge (the dense path takes the point).
+fn general_path(q: &BlochQep) -> Option<Vec<RawMode>> {
     // full-accuracy Jacobi even for start vectors: at tiny k a start accurate only to 1e-8
     // lets the iteration settle on roots whose Im w is off by 1e-9 relative (measured on the
     // reference set)
     let (mu, mut xs) = undamped_modes(q);
     damping_adapted(q, &mu, &mut xs);
-    let mut modes: Vec<RawMode> = (0..6)
-        .map(|i| {
-            // modal guess: the root of the undamped vector's Rayleigh functional nearest j
-            // (the iteration starts from it)
-            let p = polish(q, C64::new(0.0, 1.0), &xs[i], 12);
-            mode_from_root(q, p.lambda, p.x, p.residual)
-        })
-        .collect();
+    let mut modes: Vec<RawMode> = Vec::with_capacity(6);
+    for x in &xs {
+        // modal guess: the root of the undamped vector's Rayleigh functional nearest j
+        // (the iteration starts from it)
+        let p = polish_modal(q, C64::new(0.0, 1.0), x, 12);
+        if !p.converged {
+            return None;
+        }
+        modes.push(mode_from_root(q, p.lambda, p.x, p.residual));
+    }
     refine_clusters(q, &mut modes, &xs);
     snap_free_modes(q, &mut modes);
-    modes
+    Some(modes)
 }
 
 /// The modes of a solved point in the solver's real form: where a sweep's next point starts.
@@ -371,7 +374,7 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
     let mut modes = Vec::with_capacity(6);
     for (i, m) in near.modes.iter().enumerate() {
         let p = polish_from_near(q, m.slow.0, &starts[i], CONTINUE_ITER);
-        let converged = p.residual <= GENERAL_RESIDUAL; // false for NaN
+        let converged = p.converged && p.residual <= GENERAL_RESIDUAL; // false for NaN
         if !converged {
             return None;
         }
@@ -382,7 +385,7 @@ fn continued_path(q: &BlochQep, near: &Seed, before: Option<&Seed>) -> Option<Ve
         // an overdamped mode's two real roots have vectors of their own: each is continued
         // from its own (the other root of one vector's functional is no root)
         let f = polish_from_near(q, m.fast.0, &start(i, |m| &m.fast), CONTINUE_ITER);
-        if !(f.residual <= GENERAL_RESIDUAL && f.lambda.im == 0.0) {
+        if !(f.converged && f.residual <= GENERAL_RESIDUAL && f.lambda.im == 0.0) {
             return None;
         }
         let (slow, fast) = if cabs(p.lambda) <= cabs(f.lambda) {
@@ -1161,8 +1164,7 @@ impl BlochSolver {
                 if let Some(m) = near.and_then(|n| continued_path(q, n, before)) {
                     return Ok((m, SolvePath::Continued, true));
                 }
-                let m = general_path(q);
-                if verify_to(q, &m, GENERAL_RESIDUAL) {
+                if let Some(m) = general_path(q).filter(|m| verify_to(q, m, GENERAL_RESIDUAL)) {
                     return Ok((m, SolvePath::General, true));
                 }
                 let m = dense_path(q, true)?;
@@ -1417,7 +1419,11 @@ mod tests {
         for k in [[0.3, -0.2, 0.9], [1e-4, 2e-4, -3e-4], [1.2, 0.4, 0.0]] {
             let q = BlochQep::new(&model, k);
             let (kbar, dbar) = hermitian_matrices(&model, k);
-            for (i, m) in general_path(&q).iter().enumerate() {
+            for (i, m) in general_path(&q)
+                .expect("general path converges")
+                .iter()
+                .enumerate()
+            {
                 let (l, mut x) = m.slow;
                 let l = l * (1.0 + 1e-7 * (i + 1) as f64);
                 x[i % 6] += C64::new(1e-6, -2e-6);

@@ -550,18 +550,13 @@ pub fn normalize(x: &mut CVec6) {
 /// Relative residual ||Q(lambda) x|| / ((|l|^2 ||M|| + |l| ||D|| + ||K||) ||x||), Frobenius
 /// norms, on the real form.
 pub fn residual(q: &BlochQep, l: C64, x: &CVec6) -> f64 {
-    residual_and_dx(q, l, x).0
-}
-
-/// [`residual`] and the product D x it forms on the way (the next inverse-iteration step's
-/// right-hand side Q'(l) x = (2 l M + D) x needs it again).
-fn residual_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, CVec6) {
-    let (res, _, dx) = residuals_and_dx(q, l, x);
-    (res, dx)
+    residuals_and_dx(q, l, x).0
 }
 
 /// [`residual`], the same residual against the sizes of this vector's own terms,
-/// ||Q(l) x|| / (|l|^2 ||M x|| + |l| ||D x|| + ||K x||) (see [`polish_from_near`]), and D x.
+/// ||Q(l) x|| / (|l|^2 ||M x|| + |l| ||D x|| + ||K x||) (see [`polish_from_near`]), and the
+/// product D x formed on the way (the next inverse-iteration step's right-hand side
+/// Q'(l) x = (2 l M + D) x needs it again).
 fn residuals_and_dx(q: &BlochQep, l: C64, x: &CVec6) -> (f64, f64, CVec6) {
     let norm = |v: &CVec6| v.iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
     let (r, dx, nkx) = if x.iter().all(|v| v.im == 0.0) {
@@ -611,6 +606,11 @@ pub struct Polished {
     pub iterations: usize,
     /// [`residual`] of (lambda, x).
     pub residual: f64,
+    /// Whether the iteration met its convergence test (or the start was exact, or Q(lambda)
+    /// exactly singular). A start far from every root can wander for most of the allowed
+    /// steps and stop mid-way through its quadratic convergence: FCC at zeta 68.3, rK 23.6,
+    /// rD 0.40, Q 0.30 left a root 9e-12 off with a residual of 6.7e-15 after 12 steps.
+    pub converged: bool,
 }
 
 /// A residual at the rounding floor of the 6x6 QEP: the pair is an exact eigenpair of a
@@ -622,8 +622,34 @@ pub const RESIDUAL_FLOOR: f64 = 2.0 * f64::EPSILON;
 /// and cost a solve each); a start that passes has its root to about 1e-14 relative.
 const NEAR_FLOOR: f64 = 32.0 * f64::EPSILON;
 
+/// Below this fraction of [`root_scale`] a modal start's root counts as zero (see
+/// [`polish_modal`]): an undamped start that is exact normwise but not against its own terms
+/// is off by the square of its mixing with the damped modes, about (zeta R k)^2 at small k,
+/// so a start with a root this small is exact.
+const ZERO_START: f64 = 1e-10;
+
+/// The size of the largest roots: sqrt(||K|| / ||M||) + ||D|| / ||M||.
+fn root_scale(q: &BlochQep) -> f64 {
+    let [nm, nd, nk] = q.norms;
+    (nk / nm).sqrt() + nd / nm
+}
+
+/// When a start is taken untouched (see [`polish_with`]).
+#[derive(Clone, Copy, PartialEq)]
+enum StartTest {
+    /// Its residual at the rounding floor normwise.
+    Normwise,
+    /// And against its own terms (see [`polish_from_near`]).
+    OwnTerms,
+    /// And against its own terms unless its root is zero to rounding (see [`polish_modal`]).
+    OwnTermsOrZero,
+}
+
 /// Rayleigh functional iteration: x <- Q(l)^{-1} Q'(l) x, l <- functional root nearest l.
-/// Converges quadratically near a simple root; stops at working accuracy.
+/// Converges quadratically near a simple root; stops at working accuracy. A start whose
+/// residual is at the rounding floor normwise is taken untouched: the other root of an
+/// overdamped mode's functional (its vector is the slow root's), and the dense path's
+/// companion pairs.
 pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
     polish_against(q, l0, x0, &[], max_iter)
 }
@@ -631,14 +657,23 @@ pub fn polish(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
 /// [`polish`] from a start that may already be close to the eigenpair (a neighbouring
 /// k-point's mode, extrapolated): the start is taken untouched only where its residual is at
 /// the rounding floor both normwise and against its own terms, that is also
-/// ||Q(l) x|| <= 32 eps times |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix norms, a decay root of 2e-7
-/// beside roots of 2 (a rotation with no stiffness and little damping) reached the floor
-/// from such a start while still 1e-6 off, since ||K|| swamps every term of its residual.
-/// The modal starts of the general path keep the normwise test of [`polish_against`]: on
-/// BCC at rK = 0 a zero root's start (1e-23, exact normwise but not against its own terms)
-/// iterated under the stricter test onto another root, and the point failed its checks.
+/// ||Q(l) x|| <= 32 eps times |l|^2 ||M x|| + |l| ||D x|| + ||K x||. Against the matrix
+/// norms, a decay root of 2e-7 beside roots of 2 (a rotation with no stiffness and little
+/// damping) reached the floor from such a start while still 1e-6 off, since ||K|| swamps
+/// every term of its residual.
 pub fn polish_from_near(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
-    polish_with(q, l0, x0, &[], max_iter, true)
+    polish_with(q, l0, x0, &[], max_iter, StartTest::OwnTerms)
+}
+
+/// [`polish`] from an undamped mode (the general path's modal start), under the start test
+/// of [`polish_from_near`], except that a root below [`ZERO_START`] of the spectrum passes on
+/// the normwise test alone. The normwise test alone took the undamped vectors of three
+/// acoustic roots 2e-5 of the spectrum (BCC, R k ~ 3e-5, zeta 0.105, rK 6.58, rD 0.21, Q 1.62)
+/// untouched, and left them 9e-12 off, Im w 1.2e-10 off. A zero root's residual against its
+/// own terms is O(1): at BCC, zeta 1e-8, rK 0 the zero roots of the free rotations (1e-23)
+/// iterated onto other roots.
+pub fn polish_modal(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
+    polish_with(q, l0, x0, &[], max_iter, StartTest::OwnTermsOrZero)
 }
 
 /// M-orthogonalises x against the (M-orthonormal) vectors `against`, twice for stability.
@@ -671,18 +706,18 @@ pub fn polish_against(
     against: &[CVec6],
     max_iter: usize,
 ) -> Polished {
-    polish_with(q, l0, x0, against, max_iter, false)
+    polish_with(q, l0, x0, against, max_iter, StartTest::Normwise)
 }
 
-/// The iteration of [`polish_against`]; `near` chooses the start test of
-/// [`polish_from_near`].
+/// The iteration of [`polish_against`], [`polish_from_near`] and [`polish_modal`], which
+/// differ in the start `test`.
 fn polish_with(
     q: &BlochQep,
     l0: C64,
     x0: &CVec6,
     against: &[CVec6],
     max_iter: usize,
-    near: bool,
+    test: StartTest,
 ) -> Polished {
     let mut x = *x0;
     m_orthogonalize(q, &mut x, against);
@@ -690,16 +725,25 @@ fn polish_with(
     let mut l = functional_roots(q, &x, l0).0;
     let (mut res, local, mut dx) = residuals_and_dx(q, l, &x);
     // an exact eigenpair (free modes, exactly singular Q) needs no refinement
-    let exact = res <= 2.0 * f64::EPSILON && (!near || local <= NEAR_FLOOR);
+    let exact = res <= 2.0 * f64::EPSILON
+        && match test {
+            StartTest::Normwise => true,
+            StartTest::OwnTerms => local <= NEAR_FLOOR,
+            StartTest::OwnTermsOrZero => {
+                local <= NEAR_FLOOR || l.norm_sqr().sqrt() <= ZERO_START * root_scale(q)
+            }
+        };
     if exact {
         return Polished {
             lambda: l,
             x,
             iterations: 0,
             residual: res,
+            converged: true,
         };
     }
     let mut it = 0;
+    let mut converged = false;
     while it < max_iter {
         it += 1;
         let qm = qmat(q, l);
@@ -720,7 +764,11 @@ fn polish_with(
                     l * (1.0 + 8.0 * f64::EPSILON) + C64::new(0.0, f64::MIN_POSITIVE.sqrt());
                 match solve6(qmat(q, nudged), b) {
                     Solve6::Solved(z) => z,
-                    Solve6::Singular(_) => break,
+                    Solve6::Singular(_) => {
+                        // l is an eigenvalue to the last bit
+                        converged = true;
+                        break;
+                    }
                 }
             }
         };
@@ -734,13 +782,16 @@ fn polish_with(
         let dl = (ln - l).norm_sqr().sqrt();
         x = xn;
         l = ln;
-        (res, dx) = residual_and_dx(q, l, &x);
+        (res, _, dx) = residuals_and_dx(q, l, &x);
         // converged: the root stopped moving, or the pair is backward stable to the rounding
         // floor after a step so small (<= 1e-8 |l|) that quadratic convergence leaves nothing
         // for the next one (the modal start usually gets there in one step, and the confirming
-        // solve would cost more than the residual)
+        // solve would cost more than the residual). The residual against the pair's own terms
+        // is no test here: its rounding floor can be far above eps (1e-11 for a root of 8e-8
+        // beside dashpots of 1e4, whose root then jittered by 1e-15 relative for 12 steps).
         let al = l.norm_sqr().sqrt();
         if dl <= 4.0 * f64::EPSILON * al || (res <= RESIDUAL_FLOOR && dl <= 1e-8 * al) {
+            converged = true;
             break;
         }
     }
@@ -749,6 +800,7 @@ fn polish_with(
         x,
         iterations: it,
         residual: res,
+        converged,
     }
 }
 

@@ -8,6 +8,7 @@ significant digits. Wave vectors are stored as the exact bits of the doubles gra
 
 Run:  pip install mpmath && python3 tests/reference/bloch_mpmath.py > tests/reference/bloch_roots.json
       python3 tests/reference/bloch_mpmath.py --extreme > tests/reference/bloch_extreme_roots.json
+      python3 tests/reference/bloch_mpmath.py --alone > tests/reference/bloch_alone_roots.json
 """
 import json, struct, sys
 import mpmath as mp
@@ -193,15 +194,38 @@ EXTREME_POINTS = [
     ('sc', 22.137453213000764, 0.006534640775090365, 34.809624631269884, 5.6145542387739695, (-1.5287196451999827, 1.0999014905186044, 1.5360013704311863)),
 ]
 
-def extreme_main():
+# Points solved alone whose small roots (1e-12 to 1e-4 of the spectrum, at small k or with
+# free rotations) the solver got wrong before session 18, found by random scans against this
+# reference: (lattice, zeta, rK, rD, Q, R k). The undamped start was taken untouched where its
+# residual was at the rounding floor normwise, with roots up to 4e-8 off; one iteration stopped
+# mid-way at its step limit; a rotation's stiffness form was eps^2 instead of 0 (rK = 0).
+ALONE_POINTS = [
+    ('bcc', 0.10543150860405337, 6.582926268752027, 0.21147092521144992, 1.6207132122366106, (-3.94595684655154e-06, 2.2637488887171154e-05, 1.851471769413336e-05)),
+    ('bcc', 24.14304214825326, 2.683519678053685, 25.129188435386066, 0.09284572969120189, (-1.992173832415502e-06, -3.722802274455934e-07, 3.771571572103403e-07)),
+    ('sc', 3.4127883577547196, 1.5880233703581392, 30.754176515561173, 0.567061249748693, (-4.471730972452536e-07, 1.4608603097580926e-06, -9.326239514169864e-07)),
+    ('sc', 20.736443162044427, 24.534566089142505, 1.0323015649854392, 7.55554420031443, (-9.885442048350228e-08, -6.8380484303778226e-06, -4.341951171031747e-06)),
+    ('fcc', 12.133580710703255, 80.82836716036638, 0.6221054011576839, 1.4411639794611102, (9.598709528206563e-07, -5.792143962293893e-06, -4.176320420105467e-06)),
+    ('fcc', 15.883858357206176, 0.08032312475713341, 0.9817625273948125, 0.3629146767695807, (-1.5372514883114416e-06, 3.0646543810741875e-06, 2.287479452395064e-07)),
+    ('bcc', 1.4175438296886334, 0.7623913763690225, 0.039078759666740646, 0.09801110977868636, (7.602626313727657e-06, -9.242805262563086e-06, -3.2068485776036747e-06)),
+    ('fcc', 68.27074118803563, 23.61839586439313, 0.3969060280152686, 0.30258126381926503, (0.007569698554648951, -0.01301648908898677, -0.009545605702599018)),
+    ('bcc', 4.070983492101366e-09, 0.0, 0.002807775915703139, 4.710237910677418, (0.007551123131212153, 0.027564076289300323, 0.01896350229145721)),
+    # a root of 8e-8 beside dashpots of 1e4 (its iteration's root jitters by 1e-15 relative)
+    ('bcc', 37.42681680460819, 0.0, 21.721476685535386, 0.46590875042706537, (3.3538887440186486e-08, 6.939890073957005e-07, 7.458264389282073e-07)),
+]
+
+def extreme_main(points, generator):
     cases = []
-    for lat, zeta, rk, rd, q, k in EXTREME_POINTS:
+    for lat, zeta, rk, rd, q, k in points:
         cases.append({
             'lattice': lat, 'zeta': zeta, 'rk': rk, 'rd': rd, 'q': q, 'k': list(k),
             'k_bits': [fbits(v) for v in k], 'roots': roots(lat, zeta, rk, rd, q, k),
         })
-    json.dump({'generator': 'tests/reference/bloch_mpmath.py --extreme', 'digits': mp.mp.dps,
-               'cases': cases}, sys.stdout, indent=1)
+    json.dump({'generator': generator, 'digits': mp.mp.dps, 'cases': cases}, sys.stdout, indent=1)
 
 if __name__ == '__main__':
-    extreme_main() if '--extreme' in sys.argv else main()
+    if '--extreme' in sys.argv:
+        extreme_main(EXTREME_POINTS, 'tests/reference/bloch_mpmath.py --extreme')
+    elif '--alone' in sys.argv:
+        extreme_main(ALONE_POINTS, 'tests/reference/bloch_mpmath.py --alone')
+    else:
+        main()
