@@ -790,7 +790,14 @@ fn polish_with(
         // is no test here: its rounding floor can be far above eps (1e-11 for a root of 8e-8
         // beside dashpots of 1e4, whose root then jittered by 1e-15 relative for 12 steps).
         let al = l.norm_sqr().sqrt();
-        if dl <= 4.0 * f64::EPSILON * al || (res <= RESIDUAL_FLOOR && dl <= 1e-8 * al) {
+        // the next step's change, about dl^2 / |l|, must also be below 1e-12 |Re l| where the
+        // decay Re l (-Im w) is itself to be accurate: after a step of 1.3e-10 |l| the decay
+        // of an acoustic root 4e-10 of its size was 9e-11 off (BCC, zeta 6e-6, R k 1e-5)
+        let decay = l.re.abs();
+        let decay_settled = decay <= 1e3 * f64::EPSILON * al || dl * dl <= 1e-12 * al * decay;
+        if dl <= 4.0 * f64::EPSILON * al
+            || (res <= RESIDUAL_FLOOR && dl <= 1e-8 * al && decay_settled)
+        {
             converged = true;
             break;
         }
