@@ -400,11 +400,14 @@ fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
 /// stopped at its step limit half-way through its quadratic convergence, 9e-12 off with a
 /// residual of 6.7e-15 (FCC, zeta 68); one with free rotations (BCC, rK 0, zeta 4e-9), whose
 /// stiffness form was eps^2 instead of 0, which moved its decay roots of 5e-11 by 1e-12
-/// relative; and one whose root of 8e-8 beside dashpots of 1e4 jitters by 1e-15 relative
-/// when iterated (a convergence test against its own terms never passed there).
+/// relative; one whose iteration stopped early after a step of 1.3e-10 |w|, which left the
+/// decay of an acoustic root damped 4e-10 of its size 9e-11 off (BCC, zeta 6e-6, rK 0); one
+/// solved by the dense path, whose refinement took a companion root at the floor normwise
+/// for exact (2.6e-13 off: FCC, zeta 52, Q 0.057); and one whose root of 8e-8 beside dashpots of 1e4 jitters by 1e-15 relative when iterated (a
+/// convergence test against its own terms never passed there).
 #[test]
 fn small_roots_solved_alone_hold_the_reference_roots() {
-    let flagged = solved_alone_against(include_str!("reference/bloch_alone_roots.json"), 10);
+    let flagged = solved_alone_against(include_str!("reference/bloch_alone_roots.json"), 12);
     assert!(flagged.is_empty(), "flagged: {flagged:?}");
 }
 

@@ -929,7 +929,7 @@ fn dense_path(q: &BlochQep, refine: bool) -> Result<Vec<RawMode>> {
         }
         let was_complex = l.im > 0.0;
         let (l, x6) = if refine {
-            let p = polish(q, l, &x6, 12);
+            let p = polish_modal(q, l, &x6, 12);
             if residual(q, p.lambda, &p.x) <= residual(q, l, &x6).max(1e-13) && stayed(p.lambda, l)
             {
                 (p.lambda, p.x)

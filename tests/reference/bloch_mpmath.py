@@ -60,9 +60,15 @@ def bloch_matrices(lattice, kn, kt, dn, dt, k):
         D = D + left * SD * right
     return K, D
 
-def roots(lattice, zeta, rk, rd, q, k):
+def law_matrices(lattice, zeta, rk, rd, k):
     kn, kt, dn, dt = mp.mpf(1), mp.mpf(rk), 2 * mp.mpf(zeta), 2 * mp.mpf(zeta) * mp.mpf(rd)
-    K, D = bloch_matrices(lattice, kn, kt, dn, dt, k)
+    return bloch_matrices(lattice, kn, kt, dn, dt, k)
+
+def roots(lattice, zeta, rk, rd, q, k):
+    K, D = law_matrices(lattice, zeta, rk, rd, k)
+    return roots_of_matrices(K, D, q)
+
+def roots_of_matrices(K, D, q):
     m = [1, 1, 1, q, q, q]
     # lambda = j w: lambda^2 M + lambda D + K = 0; companion [[0, I], [-M^-1 K, -M^-1 D]]
     A = mp.zeros(12, 12)
@@ -209,6 +215,12 @@ ALONE_POINTS = [
     ('bcc', 1.4175438296886334, 0.7623913763690225, 0.039078759666740646, 0.09801110977868636, (7.602626313727657e-06, -9.242805262563086e-06, -3.2068485776036747e-06)),
     ('fcc', 68.27074118803563, 23.61839586439313, 0.3969060280152686, 0.30258126381926503, (0.007569698554648951, -0.01301648908898677, -0.009545605702599018)),
     ('bcc', 4.070983492101366e-09, 0.0, 0.002807775915703139, 4.710237910677418, (0.007551123131212153, 0.027564076289300323, 0.01896350229145721)),
+    # an acoustic root damped 4e-10 of its size, whose iteration stopped after a step of
+    # 1.3e-10 |w| with Im w 9e-11 off
+    ('bcc', 6.248108865969514e-06, 0.0, 0.3737725289483487, 14.038008522592586, (-1.0201317773682142e-05, -3.582561244105237e-06, -8.607417104630756e-06)),
+    # solved by the dense path (two modal starts met), whose refinement took a companion root
+    # at the floor normwise for exact: 2.6e-13 off
+    ('fcc', 52.37041062719358, 88.82228851857562, 0.0, 0.057026114370256405, (-0.030226441684070317, -0.011045612281863461, -0.016759727430737167)),
     # a root of 8e-8 beside dashpots of 1e4 (its iteration's root jitters by 1e-15 relative)
     ('bcc', 37.42681680460819, 0.0, 21.721476685535386, 0.46590875042706537, (3.3538887440186486e-08, 6.939890073957005e-07, 7.458264389282073e-07)),
 ]
