@@ -334,10 +334,12 @@ fn general_path(q: &BlochQep) -> Option<Vec<RawMode>> {
 }
 
 /// The modes of a solved point in the solver's real form: where a sweep's next point starts.
-#[derive(Debug, Clone, Copy)]
+/// (Six modes, held on the heap: the solved point's own list moves in, and a sweep moves
+/// seeds along without copying them.)
+#[derive(Debug, Clone)]
 pub(crate) struct Seed {
     k: [f64; 3],
-    modes: [RawMode; 6],
+    modes: Vec<RawMode>,
 }
 
 /// Iterations a continued mode may take before its point is solved afresh, as many as the
@@ -1201,10 +1203,6 @@ impl BlochSolver {
         }
         let q = self.qep(rk);
         let (raw, path, verified) = self.raw_modes(&q, near, before)?;
-        let seed = match <[RawMode; 6]>::try_from(raw.as_slice()) {
-            Ok(modes) if verified => Some(Seed { k: rk, modes }),
-            _ => None,
-        };
         let dir = label_direction(rk, direction);
         let labels = classify(&q, &raw, dir);
         let mut modes: Vec<Mode> = Vec::with_capacity(6);
@@ -1228,6 +1226,7 @@ impl BlochSolver {
             });
         }
         sort_modes(&mut modes);
+        let seed = (verified && raw.len() == 6).then_some(Seed { k: rk, modes: raw });
         Ok((
             BlochPoint {
                 k: rk,

@@ -622,17 +622,16 @@ pub const RESIDUAL_FLOOR: f64 = 2.0 * f64::EPSILON;
 /// and cost a solve each); a start that passes has its root to about 1e-14 relative.
 const NEAR_FLOOR: f64 = 32.0 * f64::EPSILON;
 
-/// Below this fraction of [`root_scale`] a modal start's root counts as zero (see
-/// [`polish_modal`]): an undamped start that is exact normwise but not against its own terms
-/// is off by the square of its mixing with the damped modes, about (zeta R k)^2 at small k,
-/// so a start with a root this small is exact.
-const ZERO_START: f64 = 1e-10;
+/// A modal start whose stiffness form x^H K x (x of unit norm) is below this fraction of
+/// ||K|| holds a zero root to rounding (see [`polish_modal`]): the form of an exact null
+/// vector is the square of rounding noise, eps^2 ||K||, as that of a mechanism whose
+/// contacts all see n . u = 0 to rounding. Any start with a genuine root, however small
+/// beside the rest, has a form far above it (R k = 1e-6 gives 1e-12).
+const ZERO_FORM: f64 = 1e-26;
 
-/// The size of the largest roots: sqrt(||K|| / ||M||) + ||D|| / ||M||.
-fn root_scale(q: &BlochQep) -> f64 {
-    let [nm, nd, nk] = q.norms;
-    (nk / nm).sqrt() + nd / nm
-}
+/// Below this decay |Re lambda| / |lambda| (Im w / |w|) a start is iterated even where its
+/// residual is at the floor against its own terms (see [`polish_with`]).
+const LIGHT_DECAY: f64 = 1e-6;
 
 /// When a start is taken untouched (see [`polish_with`]).
 #[derive(Clone, Copy, PartialEq)]
@@ -665,13 +664,16 @@ pub fn polish_from_near(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> P
     polish_with(q, l0, x0, &[], max_iter, StartTest::OwnTerms)
 }
 
-/// [`polish`] from an undamped mode (the general path's modal start), under the start test
-/// of [`polish_from_near`], except that a root below [`ZERO_START`] of the spectrum passes on
-/// the normwise test alone. The normwise test alone took the undamped vectors of three
-/// acoustic roots 2e-5 of the spectrum (BCC, R k ~ 3e-5, zeta 0.105, rK 6.58, rD 0.21, Q 1.62)
-/// untouched, and left them 9e-12 off, Im w 1.2e-10 off. A zero root's residual against its
-/// own terms is O(1): at BCC, zeta 1e-8, rK 0 the zero roots of the free rotations (1e-23)
-/// iterated onto other roots.
+/// [`polish`] from an undamped mode (the general path's modal start) or a companion root,
+/// under the start test of [`polish_from_near`], except that a zero root (a start whose
+/// stiffness form is below [`ZERO_FORM`]) passes on the normwise test alone. The normwise
+/// test alone took the undamped vectors of three acoustic roots 2e-5 of the spectrum (BCC,
+/// R k ~ 3e-5, zeta 0.105, rK 6.58, rD 0.21, Q 1.62) untouched, and left them 9e-12 off,
+/// Im w 1.2e-10 off. A zero root's residual against its own terms is O(1): at BCC, zeta
+/// 1e-8, rK 0, along [110] the zero root of a mechanism (1e-24) iterated onto its decay
+/// root, and the point failed its checks. A zero test on the root's size beside the
+/// spectrum's instead took a genuine root of 1.3e-6 beside dashpots of 3e4 for zero (SC,
+/// zeta 332, R k 1e-6) and left it 8e-8 off.
 pub fn polish_modal(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> Polished {
     polish_with(q, l0, x0, &[], max_iter, StartTest::OwnTermsOrZero)
 }
@@ -724,13 +726,18 @@ fn polish_with(
     normalize(&mut x);
     let mut l = functional_roots(q, &x, l0).0;
     let (mut res, local, mut dx) = residuals_and_dx(q, l, &x);
-    // an exact eigenpair (free modes, exactly singular Q) needs no refinement
+    // an exact eigenpair (free modes, exactly singular Q) needs no refinement. Against its
+    // own terms, a start whose decay is below LIGHT_DECAY of its root is not exact: the
+    // floor bounds its error by about 32 eps |l| only, and a root damped 2.7e-10 of its size
+    // passed with Im w 4e-11 off (one step brought it to the reference)
+    let al = l.norm_sqr().sqrt();
+    let light = l.im != 0.0 && l.re.abs() < LIGHT_DECAY * al;
     let exact = res <= 2.0 * f64::EPSILON
         && match test {
             StartTest::Normwise => true,
-            StartTest::OwnTerms => local <= NEAR_FLOOR,
+            StartTest::OwnTerms => local <= NEAR_FLOOR && !light,
             StartTest::OwnTermsOrZero => {
-                local <= NEAR_FLOOR || l.norm_sqr().sqrt() <= ZERO_START * root_scale(q)
+                (local <= NEAR_FLOOR && !light) || q.stiffness_form(&x) <= ZERO_FORM * q.norms[2]
             }
         };
     if exact {

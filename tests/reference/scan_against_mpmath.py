@@ -17,7 +17,9 @@ given double matrices avoids, and the line says `data-limited`.
     cargo build --release --bin grainwave --example bloch_point_matrices
     python3 tests/reference/scan_against_mpmath.py SEED COUNT [MAX]
 
-Prints each point beyond a target and a summary line. GW=path picks another binary.
+Prints each point beyond a target (flagged where the solver itself reported that the point
+failed its completeness checks: `verified` false) and a summary line. GW=path picks another
+binary.
 """
 import json, math, os, random, subprocess, sys
 from multiprocessing import Pool
@@ -97,28 +99,29 @@ def one(args):
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
         return args, None, out.stderr.strip()
-    got = [complex(*m['omega']) for m in json.loads(out.stdout)['points'][0]['modes']]
+    point = json.loads(out.stdout)['points'][0]
+    got = [complex(*m['omega']) for m in point['modes']]
     ref = [complex(*w) for w in roots(lat, zeta, rk, rd, q, k)]
     e, what, _ = worst_miss(got, ref)
     if e <= 1.0:
-        return args, (e, what, None), None
+        return args, (e, what, None, True), None
     # the same roots against the exact roots of grainwave's own double matrices
     own = own_matrix_roots(args)
-    return args, (e, what, worst_miss(got, own)[0]), None
+    return args, (e, what, worst_miss(got, own)[0], point['verified']), None
 
 
 def main():
     seed, count = int(sys.argv[1]), int(sys.argv[2])
     mx = float(sys.argv[3]) if len(sys.argv) > 3 else 100.0
     pts = [draw(seed, i, mx) for i in range(count)]
-    beyond, limited, errors = 0, 0, 0
+    beyond, limited, flagged, errors = 0, 0, 0, 0
     with Pool(os.cpu_count() or 1) as pool:
         for args, res, err in pool.imap_unordered(one, pts, chunksize=4):
             if res is None:
                 errors += 1
                 print(f'error: {args}: {err}')
                 continue
-            e, what, own = res
+            e, what, own, verified = res
             if e <= 1.0:
                 continue
             beyond += 1
@@ -126,9 +129,12 @@ def main():
             if own <= 1.0:
                 limited += 1
                 tag = f' [data-limited: {own:.2f}x the target against its own double matrices]'
+            if not verified:
+                flagged += 1
+                tag += ' [flagged: the point failed its completeness checks]'
             print(f'{e:.2f}x the target: {args}: {what}{tag}')
     print(f'seed {seed}, max {mx:g}: {count} points, {beyond} beyond a target '
-          f'({limited} of them data-limited), {errors} errors')
+          f'({limited} of them data-limited, {flagged} flagged by the solver), {errors} errors')
 
 
 if __name__ == '__main__':
