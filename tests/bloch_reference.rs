@@ -394,20 +394,27 @@ fn overdamped_extremes_solved_alone_hold_the_reference_roots() {
 
 /// Points solved alone whose small roots (1e-12 to 1e-4 of the spectrum) came out wrong
 /// before session 18, against the 60-digit reference (`bloch_mpmath.py --alone`), found by
-/// random scans against that reference. Seven at small k (R k ~ 1e-6), where the undamped
-/// start was taken untouched because its residual was at the rounding floor normwise, with
-/// roots up to 4e-8 off (||K|| swamps the residual of a small root); one whose iteration
-/// stopped at its step limit half-way through its quadratic convergence, 9e-12 off with a
-/// residual of 6.7e-15 (FCC, zeta 68); one with free rotations (BCC, rK 0, zeta 4e-9), whose
-/// stiffness form was eps^2 instead of 0, which moved its decay roots of 5e-11 by 1e-12
-/// relative; one whose iteration stopped early after a step of 1.3e-10 |w|, which left the
-/// decay of an acoustic root damped 4e-10 of its size 9e-11 off (BCC, zeta 6e-6, rK 0); one
-/// solved by the dense path, whose refinement took a companion root at the floor normwise
-/// for exact (2.6e-13 off: FCC, zeta 52, Q 0.057); and one whose root of 8e-8 beside dashpots of 1e4 jitters by 1e-15 relative when iterated (a
-/// convergence test against its own terms never passed there).
+/// random scans against that reference (`scan_against_mpmath.py`):
+/// - seven at small k (R k ~ 1e-6), where the undamped start was taken untouched because its
+///   residual was at the rounding floor normwise, with roots up to 4e-8 off (||K|| swamps the
+///   residual of a small root);
+/// - one whose iteration stopped at its step limit half-way through its quadratic
+///   convergence, 9e-12 off with a residual of 6.7e-15 (FCC, zeta 68);
+/// - one with free rotations (BCC, rK 0, zeta 4e-9), whose stiffness form was eps^2 instead
+///   of 0, which moved its decay roots of 5e-11 by 1e-12 relative;
+/// - one whose iteration stopped after a step of 1.3e-10 |w|, which left the decay of an
+///   acoustic root damped 4e-10 of its size 9e-11 off (BCC, zeta 6e-6, rK 0);
+/// - one solved by the dense path, whose refinement took a companion root at the floor
+///   normwise for exact (2.6e-13 off: FCC, zeta 52, Q 0.057);
+/// - one whose companion root damped 2.7e-10 of its size passed the start test against its
+///   own terms with Im w 4e-11 off (SC, zeta 7e-7, rK 0);
+/// - one with a root of 1.3e-6 beside dashpots of 3e4 (SC, zeta 332, R k 1e-6), which a zero
+///   test on the root's size took for zero, 8e-8 off;
+/// - one whose root of 8e-8 beside dashpots of 1e4 jitters by 1e-15 relative when iterated
+///   (a convergence test against its own terms never passed there).
 #[test]
 fn small_roots_solved_alone_hold_the_reference_roots() {
-    let flagged = solved_alone_against(include_str!("reference/bloch_alone_roots.json"), 12);
+    let flagged = solved_alone_against(include_str!("reference/bloch_alone_roots.json"), 14);
     assert!(flagged.is_empty(), "flagged: {flagged:?}");
 }
 

@@ -221,6 +221,11 @@ ALONE_POINTS = [
     # solved by the dense path (two modal starts met), whose refinement took a companion root
     # at the floor normwise for exact: 2.6e-13 off
     ('fcc', 52.37041062719358, 88.82228851857562, 0.0, 0.057026114370256405, (-0.030226441684070317, -0.011045612281863461, -0.016759727430737167)),
+    # a companion root damped 2.7e-10 of its size, at the floor against its own terms with
+    # Im w 4e-11 off
+    ('sc', 7.30139327126232e-07, 0.0, 14.33292151674683, 8.768487415379555, (1.957012158476482e-06, -2.0952873121702124e-05, -1.6161530244771247e-05)),
+    # a root of 1.3e-6 beside dashpots of 3e4, which a zero test on its size took for zero
+    ('sc', 331.80418540692904, 0.6837705849093411, 6.1630808958248, 1.0676350785507762, (2.8243926643853984e-07, 8.771397622078631e-07, -6.00136486248744e-07)),
     # a root of 8e-8 beside dashpots of 1e4 (its iteration's root jitters by 1e-15 relative)
     ('bcc', 37.42681680460819, 0.0, 21.721476685535386, 0.46590875042706537, (3.3538887440186486e-08, 6.939890073957005e-07, 7.458264389282073e-07)),
 ]
