@@ -329,6 +329,7 @@ fn general_path(q: &BlochQep) -> Option<Vec<RawMode>> {
         modes.push(mode_from_root(q, p.lambda, p.x, p.residual));
     }
     refine_clusters(q, &mut modes, &xs);
+    refine_fast_clusters(q, &mut modes);
     snap_free_modes(q, &mut modes);
     Some(modes)
 }
@@ -591,6 +592,45 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
                     overdamped: false,
                     slow_residual: res,
                 };
+            }
+        }
+    }
+}
+
+/// The fast roots of overdamped modes that coincide (to 1e-8) with collapsed vectors (two
+/// members overlapping by more than 0.5): each fast root is polished from its own mode's slow
+/// vector, so an exactly degenerate cluster of decay roots (the three rotations of SC along
+/// [111] at rK = 0 decay at one rate) came out with one vector twice. Their eigenspace is
+/// rebuilt from the null space of Q at the cluster's root, as [`refine_clusters`] does for
+/// slow roots; where that fails the modes stay as they are (and fail [`verify_why`]).
+fn refine_fast_clusters(q: &BlochQep, modes: &mut [RawMode]) {
+    let fast: Vec<usize> = (0..modes.len()).filter(|&i| modes[i].overdamped).collect();
+    let close = |a: C64, b: C64| cabs(a - b) <= 1e-8 * cabs(a).max(cabs(b));
+    let mut done = vec![false; fast.len()];
+    for a in 0..fast.len() {
+        if done[a] {
+            continue;
+        }
+        let la = modes[fast[a]].fast.0;
+        let members: Vec<usize> = (a..fast.len())
+            .filter(|&b| !done[b] && close(la, modes[fast[b]].fast.0))
+            .collect();
+        for &b in &members {
+            done[b] = true;
+        }
+        let collapsed = members.iter().enumerate().any(|(i, &b)| {
+            members[i + 1..]
+                .iter()
+                .any(|&c| overlap(q, &modes[fast[b]].fast.1, &modes[fast[c]].fast.1) > 0.5)
+        });
+        if !collapsed {
+            continue;
+        }
+        let lbar =
+            members.iter().map(|&b| modes[fast[b]].fast.0).sum::<C64>() / members.len() as f64;
+        if let Some(v) = null_space_modes(q, lbar, members.len()) {
+            for (&b, (l, x, _)) in members.iter().zip(v) {
+                modes[fast[b]].fast = (C64::new(l.re, 0.0), x);
             }
         }
     }
@@ -1105,12 +1145,27 @@ fn verify_why(q: &BlochQep, modes: &[RawMode], res_tol: f64) -> Option<String> {
     if cabs(s1 - t1) > tol * scale1 || cabs(s2 - t2) > tol * scale2 {
         return Some(format!("Newton sums {s1} vs {t1}, {s2} vs {t2}"));
     }
-    // coincident roots must have independent vectors
-    for i in 0..6 {
-        for j in i + 1..6 {
-            let (li, lj) = (modes[i].slow.0, modes[j].slow.0);
-            if cabs(li - lj) <= 1e-6 * cabs(li).max(cabs(lj))
-                && overlap(q, &modes[i].slow.1, &modes[j].slow.1) > 1.0 - 1e-4
+    // coincident roots must have independent vectors: the slow roots, and the fast roots of
+    // overdamped modes too (SC, zeta 289, rD 152: one mode's fast root polished onto another
+    // mode's slow root of 9.9e-4, and the Newton sums, dominated by roots of 1.3e7, missed the
+    // lost root of 1.2e-3)
+    // (a mode's own two roots may coalesce with one vector: critical damping)
+    let mut roots: [(usize, C64, &CVec6); 12] = [(0, ZERO, &modes[0].slow.1); 12];
+    let mut n = 0;
+    for (i, m) in modes.iter().enumerate() {
+        roots[n] = (i, m.slow.0, &m.slow.1);
+        n += 1;
+        if m.overdamped {
+            roots[n] = (i, m.fast.0, &m.fast.1);
+            n += 1;
+        }
+    }
+    for a in 0..n {
+        for b in a + 1..n {
+            let ((ma, li, xi), (mb, lj, xj)) = (roots[a], roots[b]);
+            if ma != mb
+                && cabs(li - lj) <= 1e-6 * cabs(li).max(cabs(lj))
+                && overlap(q, xi, xj) > 1.0 - 1e-4
             {
                 return Some(format!("roots {li} and {lj} share one eigenvector"));
             }
@@ -1340,6 +1395,49 @@ mod tests {
     use super::*;
     use crate::bloch::matrices::hermitian_matrices;
     use crate::model::{ContactLaw, Lattice};
+
+    /// SC along [111] at rK = 0: the three rotations are free (zero roots) and decay at one
+    /// rate, an exactly triple decay root. Each fast root is polished from its own mode's slow
+    /// vector, and two of them came out with one vector; the point must keep three independent
+    /// vectors for the triple (and the session's stricter check, which fails a point whose
+    /// fast roots share a vector, must pass: the general path solves it).
+    #[test]
+    fn triple_decay_root_keeps_independent_vectors() {
+        let model = Model::new(
+            Lattice::sc(),
+            ContactLaw::nondimensional(1e-8, 0.0, 0.1).unwrap(),
+            0.4,
+        )
+        .unwrap();
+        let solver = BlochSolver::new(model).unwrap();
+        for s in [
+            0.005564652355758465,
+            0.02582882823742553,
+            0.05564652355758466,
+        ] {
+            let p = solver.solve([s, s, s], None).unwrap();
+            assert!(p.verified && p.path == SolvePath::General, "{:?}", p.path);
+            let fast: Vec<&Root> = p
+                .modes
+                .iter()
+                .filter(|m| m.overdamped)
+                .map(|m| &m.partner)
+                .collect();
+            assert_eq!(fast.len(), 3);
+            for (i, a) in fast.iter().enumerate() {
+                // the free rotations decay at one rate
+                assert!((a.omega.im - fast[0].omega.im).abs() <= 1e-14 * a.omega.im);
+                for b in &fast[i + 1..] {
+                    let c: C64 = (0..6).map(|r| a.vector[r].conj() * b.vector[r]).sum();
+                    assert!(
+                        c.norm() < 0.5,
+                        "two decay roots share a vector: {}",
+                        c.norm()
+                    );
+                }
+            }
+        }
+    }
 
     /// The partner vector built from the reported root's vector is the normalised original
     /// vector of the conjugate real-form root.

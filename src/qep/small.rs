@@ -797,11 +797,14 @@ fn polish_with(
         // is no test here: its rounding floor can be far above eps (1e-11 for a root of 8e-8
         // beside dashpots of 1e4, whose root then jittered by 1e-15 relative for 12 steps).
         let al = l.norm_sqr().sqrt();
-        // the next step's change, about dl^2 / |l|, must also be below 1e-12 |Re l| where the
-        // decay Re l (-Im w) is itself to be accurate: after a step of 1.3e-10 |l| the decay
-        // of an acoustic root 4e-10 of its size was 9e-11 off (BCC, zeta 6e-6, R k 1e-5)
+        // the next step's change, about dl^2 / gap, must also be below 1e-12 |Re l| where the
+        // decay Re l (-Im w) is itself to be accurate. With the gap to the nearest other root
+        // unknown, dl^2 <= 1e-15 |l| |Re l| allows a gap of |l| / 1000: after a step of
+        // 1.3e-10 |l| the decay of an acoustic root 4e-10 of its size was 9e-11 off (BCC,
+        // zeta 6e-6, R k 1e-5), and at 1e-12 |l| |Re l| a root 0.03 from another was 4e-11 off
+        // (BCC, zeta 57, rK 0.61, rD 0)
         let decay = l.re.abs();
-        let decay_settled = decay <= 1e3 * f64::EPSILON * al || dl * dl <= 1e-12 * al * decay;
+        let decay_settled = decay <= 1e3 * f64::EPSILON * al || dl * dl <= 1e-15 * al * decay;
         if dl <= 4.0 * f64::EPSILON * al
             || (res <= RESIDUAL_FLOOR && dl <= 1e-8 * al && decay_settled)
         {
