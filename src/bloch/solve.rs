@@ -514,29 +514,14 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
     if !(0..n).any(|i| (i + 1..n).any(|j| close(&modes[i], &modes[j]))) {
         return;
     }
-    let mut done = vec![false; n];
-    for i in 0..n {
-        if done[i] {
-            continue;
-        }
-        let li = modes[i].slow.0;
-        let members: Vec<usize> = (i..n)
-            .filter(|&j| !done[j] && close(&modes[i], &modes[j]))
-            .collect();
-        for &j in &members {
-            done[j] = true;
-        }
-        if members.len() < 2 || cabs(li) == 0.0 {
+    for members in coincident_groups(n, |i, j| close(&modes[i], &modes[j])) {
+        if cabs(modes[members[0]].slow.0) == 0.0 {
             continue;
         }
         // only collapsed clusters (dependent vectors) need the block step, or clusters with a
         // member that is no eigenvector (the dense path's second copy of a double root: the
         // companion's eigenvectors of a repeated eigenvalue can be far off)
-        let collapsed = members.iter().enumerate().any(|(a, &ja)| {
-            members[a + 1..]
-                .iter()
-                .any(|&jb| overlap(q, &modes[ja].slow.1, &modes[jb].slow.1) > 0.5)
-        });
+        let collapsed = collapsed(q, &members, |j| &modes[j].slow.1);
         let inexact = members.iter().any(|&j| modes[j].slow_residual(q) > 1e-13);
         if !collapsed && !inexact {
             continue;
@@ -605,25 +590,12 @@ pub(crate) fn refine_clusters(q: &BlochQep, modes: &mut [RawMode], starts: &[CVe
 /// slow roots; where that fails the modes stay as they are (and fail [`verify_why`]).
 fn refine_fast_clusters(q: &BlochQep, modes: &mut [RawMode]) {
     let fast: Vec<usize> = (0..modes.len()).filter(|&i| modes[i].overdamped).collect();
-    let close = |a: C64, b: C64| cabs(a - b) <= 1e-8 * cabs(a).max(cabs(b));
-    let mut done = vec![false; fast.len()];
-    for a in 0..fast.len() {
-        if done[a] {
-            continue;
-        }
-        let la = modes[fast[a]].fast.0;
-        let members: Vec<usize> = (a..fast.len())
-            .filter(|&b| !done[b] && close(la, modes[fast[b]].fast.0))
-            .collect();
-        for &b in &members {
-            done[b] = true;
-        }
-        let collapsed = members.iter().enumerate().any(|(i, &b)| {
-            members[i + 1..]
-                .iter()
-                .any(|&c| overlap(q, &modes[fast[b]].fast.1, &modes[fast[c]].fast.1) > 0.5)
-        });
-        if !collapsed {
+    let root = |b: usize| modes[fast[b]].fast.0;
+    let groups = coincident_groups(fast.len(), |a, b| {
+        cabs(root(a) - root(b)) <= 1e-8 * cabs(root(a)).max(cabs(root(b)))
+    });
+    for members in groups {
+        if !collapsed(q, &members, |b| &modes[fast[b]].fast.1) {
             continue;
         }
         let lbar =
@@ -634,6 +606,36 @@ fn refine_fast_clusters(q: &BlochQep, modes: &mut [RawMode]) {
             }
         }
     }
+}
+
+/// The groups of two or more of the indices 0..n that are `close` to the group's first, each
+/// index in one group (taken in order).
+fn coincident_groups(n: usize, close: impl Fn(usize, usize) -> bool) -> Vec<Vec<usize>> {
+    let mut done = vec![false; n];
+    let mut groups = Vec::new();
+    for i in 0..n {
+        if done[i] {
+            continue;
+        }
+        let members: Vec<usize> = (i..n).filter(|&j| !done[j] && close(i, j)).collect();
+        for &j in &members {
+            done[j] = true;
+        }
+        if members.len() >= 2 {
+            groups.push(members);
+        }
+    }
+    groups
+}
+
+/// Whether two members of a cluster have one vector (M-overlap above 0.5): polished one by
+/// one, the members of an exactly degenerate root can all go to one vector of its eigenspace.
+fn collapsed<'a>(q: &BlochQep, members: &[usize], vector: impl Fn(usize) -> &'a CVec6) -> bool {
+    members.iter().enumerate().any(|(a, &i)| {
+        members[a + 1..]
+            .iter()
+            .any(|&j| overlap(q, vector(i), vector(j)) > 0.5)
+    })
 }
 
 /// Real roots that coincide (sorted by size; to [`NEAR_REAL`] relative, or all zero to the
