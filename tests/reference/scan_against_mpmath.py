@@ -5,8 +5,8 @@ Each point is a random lattice and law (zeta log-uniform in [1e-9, MAX], 0 for a
 rD log-uniform in [1e-3, MAX], 0 for 15 % each; Q in [0.05, 20]) and a random wave vector
 (|R k| log-uniform in [1e-6, 4]), solved by the CLI as a user's `--k` request would be. Every
 root is held to the issue's targets: 1e-13 relative in w, exact zeros within 1e-12, and Im w
-to 1e-11 relative where Im w > 1e3 eps |w| (roots within 1e-6 of another, which coalesce at
-critical damping, are left out: the sqrt(eps) limit applies there).
+to 1e-11 relative where Im w > 1e3 eps |w|, and roots within 1e-6 of another (which coalesce
+at critical damping) to the sqrt(eps) limit, 1e-7.
 
 A root beyond a target is also held to the exact roots of the very matrices grainwave
 solves (its real form, in double, printed by `examples/bloch_point_matrices.rs`): where it meets
@@ -62,10 +62,11 @@ def worst_miss(got, ref):
         used.add(j)
         g = got[j]
         gap = min(abs(w - v) for v in ref if v is not w)
-        if gap <= 1e-6 * abs(w):
-            continue
         if abs(w) < 1e-12:
             e, what = abs(g) / 1e-12, f'zero root got {g}'
+        elif gap <= 1e-6 * abs(w):
+            # coalescing (or degenerate) roots: the sqrt(eps) limit, 1e-7, as in the tests
+            e, what = abs(g - w) / abs(w) / 1e-7, f'coalescing root {w} got {g}'
         else:
             e, what = abs(g - w) / abs(w) / 1e-13, f'root {w} got {g}'
             if w.imag > 1e3 * EPS * abs(w):
