@@ -666,11 +666,11 @@ pub fn polish_from_near(q: &BlochQep, l0: C64, x0: &CVec6, max_iter: usize) -> P
 
 /// [`polish`] from an undamped mode (the general path's modal start) or a companion root,
 /// under the start test of [`polish_from_near`], except that a zero root (a start whose
-/// stiffness form is below [`ZERO_FORM`]) passes on the normwise test alone. The normwise
+/// stiffness form is below 1e-26 ||K||) passes on the normwise test alone. The normwise
 /// test alone took the undamped vectors of three acoustic roots 2e-5 of the spectrum (BCC,
 /// R k ~ 3e-5, zeta 0.105, rK 6.58, rD 0.21, Q 1.62) untouched, and left them 9e-12 off,
 /// Im w 1.2e-10 off. A zero root's residual against its own terms is O(1): at BCC, zeta
-/// 1e-8, rK 0, along [110] the zero root of a mechanism (1e-24) iterated onto its decay
+/// 1e-8, rK 0, along \[110\] the zero root of a mechanism (1e-24) iterated onto its decay
 /// root, and the point failed its checks. A zero test on the root's size beside the
 /// spectrum's instead took a genuine root of 1.3e-6 beside dashpots of 3e4 for zero (SC,
 /// zeta 332, R k 1e-6) and left it 8e-8 off.
