@@ -27,7 +27,7 @@ from multiprocessing import Pool
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import mpmath as mp
-from bloch_mpmath import roots
+from bloch_mpmath import roots, roots_of_matrices
 
 TARGET = os.path.join(HERE, '..', '..', 'target', 'release')
 EXE = os.environ.get('GW', os.path.join(TARGET, 'grainwave'))
@@ -83,14 +83,9 @@ def own_matrix_roots(args):
     lat, zeta, rk, rd, q, k = args
     cmd = [MATRICES, lat, repr(zeta), repr(rk), repr(rd), repr(q)] + [repr(v) for v in k]
     out = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
-    m, kk, dd = out['m'], out['stiffness'], out['damping']
-    a = mp.zeros(12, 12)
-    for i in range(6):
-        a[i, 6 + i] = 1
-        for j in range(6):
-            a[6 + i, j] = -mp.mpf(kk[i][j]) / mp.mpf(m[i])
-            a[6 + i, 6 + j] = -mp.mpf(dd[i][j]) / mp.mpf(m[i])
-    return [complex(-1j * l) for l in mp.eig(a, left=False, right=False)]
+    # the mass diagonal is [1, 1, 1, Q, Q, Q] there too
+    roots_w = roots_of_matrices(mp.matrix(out['stiffness']), mp.matrix(out['damping']), q)
+    return [complex(*w) for w in roots_w]
 
 
 def one(args):
